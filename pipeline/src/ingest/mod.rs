@@ -16,3 +16,4 @@ pub struct Trace {
     /// Speed, m/s.
     pub speed_mps: Vec<f64>,
 }
+pub mod mcap;
