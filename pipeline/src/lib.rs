@@ -22,6 +22,11 @@ pub mod ingest;
 pub mod error;
 pub mod io;
 pub mod plot;
+pub mod segment;
+pub mod filter;
+pub mod detect;
+pub mod aggregate;
+pub mod chapter3;
 
 pub use error::{Error, Result};
 
