@@ -27,6 +27,8 @@ pub mod filter;
 pub mod detect;
 pub mod aggregate;
 pub mod chapter3;
+pub mod manifest;
+pub mod stats_table;
 
 pub use error::{Error, Result};
 

@@ -90,9 +90,69 @@ pub const FLEET_LOG: Table = Table {
     ],
 };
 
+/// One row per kept deceleration (output of `corridor stats`).
+pub const DECELERATIONS: Table = Table {
+    name: "decelerations",
+    version: 1,
+    doc: "One row per kept deceleration: local max → next local min of the filtered speed, 10 % trimmed (thesis §3.3).",
+    columns: &[
+        col("vehicle_id", Utf8, "", "Vehicle identifier."),
+        col("trip_id", Utf8, "", "Trip identifier."),
+        col("t_start_us", Int64, "µs", "Time of the local maximum, µs since the Unix epoch, UTC."),
+        col("t_end_us", Int64, "µs", "Time of the local minimum."),
+        col("t_trim_start_us", Int64, "µs", "Time the speed crosses v1 − trim·(v1 − v2) (trimmed start)."),
+        col("t_trim_end_us", Int64, "µs", "Time the speed crosses v2 + trim·(v1 − v2) (trimmed end)."),
+        col("v1_mps", Float64, "m/s", "Filtered speed at the local maximum."),
+        col("v2_mps", Float64, "m/s", "Filtered speed at the local minimum."),
+        col("rate_mps2", Float64, "m/s²", "Deceleration rate over the trimmed part, positive."),
+        col("bin1", UInt32, "-", "Start-speed bin: [bin1·w, (bin1+1)·w) km/h; the top bin holds every speed above."),
+        col("bin2", UInt32, "-", "End-speed bin."),
+        col("is_stop", Bool, "", "bin2 = 0: a deceleration to a stop."),
+        col("source_file", Utf8, "", "Input file the deceleration came from."),
+    ],
+};
+
+/// dµ and Σ per (bin1, bin2) with mergeable sufficient statistics (output of `corridor stats`).
+pub const DECELERATION_STATS: Table = Table {
+    name: "deceleration_stats",
+    version: 1,
+    doc: "Deceleration statistics per start/end speed-bin pair: dµ (eq. 3.4), Σ (eq. 3.5) and the sufficient statistics (count, mean, M2, min, max) that merge exactly (Chan et al.).",
+    columns: &[
+        col("bin1", UInt32, "-", "Start-speed bin index."),
+        col("bin2", UInt32, "-", "End-speed bin index."),
+        col("v1_lo_kmh", Float64, "km/h", "Lower edge of the start-speed bin."),
+        col("v1_hi_kmh", Float64, "km/h", "Upper edge of the start-speed bin (the top bin also holds faster starts)."),
+        col("v2_lo_kmh", Float64, "km/h", "Lower edge of the end-speed bin."),
+        col("v2_hi_kmh", Float64, "km/h", "Upper edge of the end-speed bin."),
+        col("count", UInt64, "-", "Number of decelerations."),
+        col("dmu_mps2", Float64, "m/s²", "Mean deceleration rate dµ (also the mean of the sufficient statistics)."),
+        col("sigma_mps2", Float64, "m/s²", "Sample standard deviation Σ (ddof 1); NaN when count < 2."),
+        col("m2_m2ps4", Float64, "(m/s²)²", "Sum of squared deviations of the rates from their mean (Welford M2)."),
+        col("min_rate_mps2", Float64, "m/s²", "Smallest rate."),
+        col("max_rate_mps2", Float64, "m/s²", "Largest rate."),
+        col("is_stop", Bool, "", "bin2 = 0: decelerations to a stop (thesis fig. 3.6)."),
+    ],
+};
+
+/// Resampled and filtered speed of every used segment (`corridor stats --emit-filtered`).
+pub const FILTERED: Table = Table {
+    name: "filtered",
+    version: 1,
+    doc: "Resampled speed and its 1 Hz zero-phase Butterworth filtering for every used segment, so the filter can be checked from outside.",
+    columns: &[
+        col("vehicle_id", Utf8, "", "Vehicle identifier."),
+        col("trip_id", Utf8, "", "Trip identifier."),
+        col("segment", UInt32, "-", "Segment number within the trip (0-based, among used segments)."),
+        col("ts_us", Int64, "µs", "Sample time on the segment's uniform grid, µs since the Unix epoch, UTC."),
+        col("speed_mps", Float64, "m/s", "Resampled (unfiltered) speed."),
+        col("speed_filtered_mps", Float64, "m/s", "Filtered speed (equal to speed_mps when the segment was used unfiltered)."),
+        col("filtered", Bool, "", "false when the cut-off was at or above the segment's Nyquist frequency."),
+    ],
+};
+
 /// Every table in the project, in flow order (for TABLES.md).
 pub fn all_tables() -> Vec<&'static Table> {
-    vec![&FLEET_LOG]
+    vec![&FLEET_LOG, &FILTERED, &DECELERATIONS, &DECELERATION_STATS]
 }
 
 /// Renders TABLES.md.

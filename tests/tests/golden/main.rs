@@ -1,1 +1,7 @@
-#[test] fn placeholder() {}
+//! The one integration-test binary of `corridor-tests` (golden-file pipeline tests).
+//! `GOLDEN_BLESS=1 cargo test -p corridor-tests` rewrites the expected files.
+
+mod bad_input;
+mod fixtures;
+mod stats;
+mod util;

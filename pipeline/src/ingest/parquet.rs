@@ -1,0 +1,371 @@
+//! Parquet fleet logs → speed [`Trace`]s, one per (vehicle_id, trip_id).
+//!
+//! Sits at the very start of the chapter 3 flow (thesis §3.3): fleet log files in, raw speed
+//! traces out; segmentation, resampling and filtering follow in [`crate::segment`] and
+//! [`crate::filter`]. Input table: `fleet_log` (see `schemas/TABLES.md`), with every column
+//! name and unit a setting ([`ParquetSettings`]):
+//!
+//! - speed: Float32 or Float64, in m/s or km/h (`speed_unit`);
+//! - time: Int64 (or another integer type) in s/ms/µs/ns (`time_unit`), an Arrow Timestamp of
+//!   any unit (detected from the type), or Float32/Float64 seconds (detected from the type);
+//! - vehicle: a string (or integer) column, else the hive partition `vehicle_id=…` of the
+//!   path, else the file stem;
+//! - trip: a string (or integer) column; when the file has none, a vehicle's samples are
+//!   split into trips at time gaps longer than `trip_gap_s` (default 600 s).
+//!
+//! One file is read at a time, only the needed columns; memory is bounded by the largest file.
+//! Samples stay in input order inside a trace: the segment stage sorts them, drops NaN,
+//! negative and too-fast speeds and duplicated timestamps, and counts each. A null speed is
+//! handed on as NaN (so it is counted there); a row with a null time cannot be placed and is
+//! dropped here, counted in [`ParquetRead::time_null`].
+
+use super::Trace;
+use crate::{Error, Result};
+use polars::prelude::*;
+use std::collections::HashMap;
+use std::fs::File;
+use std::path::Path;
+
+/// Unit of a speed column.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SpeedUnit {
+    /// Metres per second.
+    #[default]
+    Mps,
+    /// Kilometres per hour.
+    Kmh,
+}
+
+impl SpeedUnit {
+    /// Factor from this unit to m/s.
+    pub fn to_mps(self) -> f64 {
+        match self {
+            SpeedUnit::Mps => 1.0,
+            SpeedUnit::Kmh => 1.0 / 3.6,
+        }
+    }
+}
+
+/// Unit of an integer time column (Arrow Timestamps carry their own unit; floats are seconds).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum IntTimeUnit {
+    /// Seconds.
+    S,
+    /// Milliseconds.
+    Ms,
+    /// Microseconds.
+    #[default]
+    Us,
+    /// Nanoseconds.
+    Ns,
+}
+
+impl IntTimeUnit {
+    /// Name as on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            IntTimeUnit::S => "s",
+            IntTimeUnit::Ms => "ms",
+            IntTimeUnit::Us => "us",
+            IntTimeUnit::Ns => "ns",
+        }
+    }
+
+    /// Converts a count in this unit to µs (ns are floored to the µs).
+    pub fn to_us(self, v: i64) -> i64 {
+        match self {
+            IntTimeUnit::S => v.saturating_mul(1_000_000),
+            IntTimeUnit::Ms => v.saturating_mul(1_000),
+            IntTimeUnit::Us => v,
+            IntTimeUnit::Ns => v.div_euclid(1_000),
+        }
+    }
+}
+
+/// How to read a Parquet fleet log. Defaults are the `fleet_log` table of `corridor-schemas`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ParquetSettings {
+    /// Speed column (Float32 or Float64). Default `speed_mps`.
+    pub speed_col: String,
+    /// Unit of the speed column. Default `mps`.
+    pub speed_unit: SpeedUnit,
+    /// Time column. Default `ts_us`.
+    pub time_col: String,
+    /// Unit of an integer time column. Default `us`.
+    pub time_unit: IntTimeUnit,
+    /// Vehicle column; absent: hive partition `vehicle_id=…`, else the file stem. Default `vehicle_id`.
+    pub vehicle_col: String,
+    /// Trip column; absent: trips are split at gaps longer than `trip_gap_s`. Default `trip_id`.
+    pub trip_col: String,
+    /// Without a trip column, a trip ends at a gap longer than this, s. Default 600 (10 min).
+    pub trip_gap_s: f64,
+}
+
+impl Default for ParquetSettings {
+    fn default() -> Self {
+        ParquetSettings {
+            speed_col: "speed_mps".into(),
+            speed_unit: SpeedUnit::Mps,
+            time_col: "ts_us".into(),
+            time_unit: IntTimeUnit::Us,
+            vehicle_col: "vehicle_id".into(),
+            trip_col: "trip_id".into(),
+            trip_gap_s: 600.0,
+        }
+    }
+}
+
+impl ParquetSettings {
+    /// Checks the settings (positive gap and speed limit, non-empty column names).
+    pub fn validate(&self) -> Result<()> {
+        for (flag, v) in [("speed_col", &self.speed_col), ("time_col", &self.time_col), ("vehicle_col", &self.vehicle_col), ("trip_col", &self.trip_col)] {
+            if v.is_empty() {
+                return Err(Error::Usage(format!("setting `{flag}` must not be empty")));
+            }
+        }
+        if !(self.trip_gap_s > 0.0 && self.trip_gap_s.is_finite()) {
+            return Err(Error::Usage(format!("setting `trip_gap_s` must be positive, got {}", self.trip_gap_s)));
+        }
+        Ok(())
+    }
+}
+
+/// What one Parquet file yielded.
+#[derive(Debug, Clone, Default)]
+pub struct ParquetRead {
+    /// Traces in order of first appearance.
+    pub traces: Vec<Trace>,
+    /// Rows in the file.
+    pub rows: u64,
+    /// Rows dropped because their time was null.
+    pub time_null: u64,
+    /// Whether trips came from gap splitting (no trip column).
+    pub trips_from_gaps: bool,
+}
+
+fn reject(path: &Path, reason: impl Into<String>) -> Error {
+    Error::Rejected { path: path.to_path_buf(), reason: reason.into() }
+}
+
+/// A polars type name for messages.
+fn type_name(dt: &DataType) -> String {
+    format!("{dt}")
+}
+
+/// Reads a column of labels as strings (strings, categoricals and integers accepted).
+fn labels(path: &Path, df: &DataFrame, name: &str) -> Result<Vec<Option<String>>> {
+    let c = df.column(name).map_err(|e| Error::polars(path, e))?;
+    let s = c.as_materialized_series();
+    let ok = matches!(s.dtype(), DataType::String | DataType::Categorical(..) | DataType::Enum(..)) || s.dtype().is_integer();
+    if !ok {
+        return Err(reject(path, format!("column `{name}` has type {}, expected a string or integer", type_name(s.dtype()))));
+    }
+    let s = s.cast(&DataType::String).map_err(|e| Error::polars(path, e))?;
+    let ca = s.str().map_err(|e| Error::polars(path, e))?;
+    Ok(ca.iter().map(|v| v.map(str::to_owned)).collect())
+}
+
+/// Reads the time column as µs (None for nulls).
+fn times_us(path: &Path, df: &DataFrame, name: &str, unit: IntTimeUnit) -> Result<Vec<Option<i64>>> {
+    let c = df.column(name).map_err(|e| Error::polars(path, e))?;
+    let s = c.as_materialized_series();
+    let err = |e| Error::polars(path, e);
+    match s.dtype().clone() {
+        DataType::Datetime(tu, _) => {
+            let phys = s.cast(&DataType::Int64).map_err(err)?;
+            let ca = phys.i64().map_err(err)?;
+            let f = |v: i64| match tu {
+                TimeUnit::Nanoseconds => v.div_euclid(1_000),
+                TimeUnit::Microseconds => v,
+                TimeUnit::Milliseconds => v.saturating_mul(1_000),
+            };
+            Ok(ca.iter().map(|v| v.map(f)).collect())
+        }
+        DataType::Float32 | DataType::Float64 => {
+            let f = s.cast(&DataType::Float64).map_err(err)?;
+            let ca = f.f64().map_err(err)?;
+            Ok(ca.iter().map(|v| v.filter(|x| x.is_finite()).map(|x| (x * 1e6).round() as i64)).collect())
+        }
+        dt if dt.is_integer() => {
+            let i = s.cast(&DataType::Int64).map_err(err)?;
+            let ca = i.i64().map_err(err)?;
+            Ok(ca.iter().map(|v| v.map(|x| unit.to_us(x))).collect())
+        }
+        dt => Err(reject(path, format!("column `{name}` has type {}, expected an integer (read as {}), a timestamp or float seconds", type_name(&dt), unit.name()))),
+    }
+}
+
+/// Reads the speed column as m/s (None for nulls).
+fn speeds_mps(path: &Path, df: &DataFrame, name: &str, unit: SpeedUnit) -> Result<Vec<Option<f64>>> {
+    let c = df.column(name).map_err(|e| Error::polars(path, e))?;
+    let s = c.as_materialized_series();
+    if !matches!(s.dtype(), DataType::Float32 | DataType::Float64) {
+        return Err(reject(path, format!("column `{name}` has type {}, expected Float32 or Float64", type_name(s.dtype()))));
+    }
+    let f = s.cast(&DataType::Float64).map_err(|e| Error::polars(path, e))?;
+    let ca = f.f64().map_err(|e| Error::polars(path, e))?;
+    let k = unit.to_mps();
+    Ok(ca.iter().map(|v| v.map(|x| x * k)).collect())
+}
+
+/// Hive partition `key=value` pairs in the directories of `path` (outermost first).
+pub fn hive_partitions(path: &Path) -> Vec<(String, String)> {
+    let Some(parent) = path.parent() else { return Vec::new() };
+    parent
+        .components()
+        .filter_map(|c| {
+            let s = c.as_os_str().to_str()?;
+            let (k, v) = s.split_once('=')?;
+            (!k.is_empty() && !v.is_empty()).then(|| (k.to_owned(), v.to_owned()))
+        })
+        .collect()
+}
+
+/// Column names and types of a Parquet file (for messages and `corridor inspect`).
+pub fn parquet_columns(path: &Path) -> Result<Vec<(String, DataType)>> {
+    let f = File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut reader = ParquetReader::new(f);
+    let schema = reader.schema().map_err(|e| reject(path, format!("not a readable Parquet file: {e}")))?;
+    Ok(schema.iter().map(|(name, field)| (name.to_string(), DataType::from_arrow_field(field))).collect())
+}
+
+/// Reads one Parquet fleet log into traces. Errors are [`Error::Rejected`] (named file and
+/// reason: unreadable, missing or mistyped column, empty) or I/O errors.
+pub fn read_parquet_traces(path: &Path, st: &ParquetSettings) -> Result<ParquetRead> {
+    let f = File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut reader = ParquetReader::new(f);
+    let schema = reader.schema().map_err(|e| reject(path, format!("not a readable Parquet file (truncated or corrupt?): {e}")))?;
+    let names: Vec<String> = schema.iter_names().map(|n| n.to_string()).collect();
+    let has = |n: &str| names.iter().any(|x| x == n);
+    let partitions = hive_partitions(path);
+    let part = |k: &str| partitions.iter().rev().find(|(pk, _)| pk == k).map(|(_, v)| v.clone());
+    for (what, col) in [("speed", &st.speed_col), ("time", &st.time_col)] {
+        if !has(col) {
+            return Err(reject(path, format!("missing {what} column `{col}`; the file has columns: {}", names.join(", "))));
+        }
+    }
+    let vehicle_in_file = has(&st.vehicle_col);
+    let trip_in_file = has(&st.trip_col);
+    let mut cols = vec![st.speed_col.clone(), st.time_col.clone()];
+    if vehicle_in_file {
+        cols.push(st.vehicle_col.clone());
+    }
+    if trip_in_file {
+        cols.push(st.trip_col.clone());
+    }
+    let df = reader
+        .with_columns(Some(cols))
+        .finish()
+        .map_err(|e| reject(path, format!("cannot read the data (truncated or corrupt?): {e}")))?;
+    let rows = df.height();
+    if rows == 0 {
+        return Err(reject(path, "empty file: no rows"));
+    }
+    let speed = speeds_mps(path, &df, &st.speed_col, st.speed_unit)?;
+    let time = times_us(path, &df, &st.time_col, st.time_unit)?;
+    let vehicles = if vehicle_in_file { Some(labels(path, &df, &st.vehicle_col)?) } else { None };
+    let trips = if trip_in_file { Some(labels(path, &df, &st.trip_col)?) } else { None };
+    let default_vehicle = part(&st.vehicle_col)
+        .or_else(|| path.file_stem().map(|s| s.to_string_lossy().into_owned()))
+        .unwrap_or_default();
+    let default_trip = part(&st.trip_col);
+
+    let mut time_null = 0u64;
+    // (vehicle, trip or None) → index into `groups`, in order of first appearance.
+    let mut index: HashMap<(String, Option<String>), usize> = HashMap::new();
+    let mut groups: Vec<((String, Option<String>), Vec<i64>, Vec<f64>)> = Vec::new();
+    for i in 0..rows {
+        let Some(t) = time[i] else {
+            time_null += 1;
+            continue;
+        };
+        let v = speed[i].unwrap_or(f64::NAN);
+        let veh = vehicles.as_ref().and_then(|c| c[i].clone()).unwrap_or_else(|| default_vehicle.clone());
+        let trip = trips.as_ref().and_then(|c| c[i].clone()).or_else(|| default_trip.clone());
+        let key = (veh, trip);
+        let g = *index.entry(key.clone()).or_insert_with(|| {
+            groups.push((key, Vec::new(), Vec::new()));
+            groups.len() - 1
+        });
+        groups[g].1.push(t);
+        groups[g].2.push(v);
+    }
+    let trips_from_gaps = trips.is_none() && default_trip.is_none();
+    let gap_us = (st.trip_gap_s * 1e6).round() as i64;
+    let mut traces = Vec::new();
+    for ((vehicle_id, trip), ts, vs) in groups {
+        match trip {
+            Some(trip_id) => traces.push(Trace { vehicle_id, trip_id, ts_us: ts, speed_mps: vs }),
+            None => traces.extend(split_by_gap(&vehicle_id, ts, vs, gap_us)),
+        }
+    }
+    Ok(ParquetRead { traces, rows: rows as u64, time_null, trips_from_gaps })
+}
+
+/// Splits one vehicle's samples into trips at time gaps longer than `gap_us`. A trip is a
+/// maximal time interval whose sorted samples have no gap > `gap_us`; samples keep their input
+/// order inside their trip. Trip ids are `auto-<first ts_us>` (unique per vehicle).
+pub fn split_by_gap(vehicle_id: &str, ts: Vec<i64>, vs: Vec<f64>, gap_us: i64) -> Vec<Trace> {
+    let mut sorted = ts.clone();
+    sorted.sort_unstable();
+    // Start times of the trips.
+    let mut starts = Vec::new();
+    for (k, &t) in sorted.iter().enumerate() {
+        if k == 0 || t - sorted[k - 1] > gap_us {
+            starts.push(t);
+        }
+    }
+    let mut traces: Vec<Trace> = starts
+        .iter()
+        .map(|s| Trace { vehicle_id: vehicle_id.to_owned(), trip_id: format!("auto-{s}"), ts_us: Vec::new(), speed_mps: Vec::new() })
+        .collect();
+    for (t, v) in ts.into_iter().zip(vs) {
+        // The trip whose start is the last start ≤ t.
+        let k = starts.partition_point(|&s| s <= t) - 1;
+        traces[k].ts_us.push(t);
+        traces[k].speed_mps.push(v);
+    }
+    traces
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gap_split_keeps_input_order_and_splits_at_long_gaps() {
+        let s = 1_000_000;
+        // Two trips, 11 min apart; one sample out of order inside the first.
+        let ts = vec![0, 2 * s, s, 3 * s, 663 * s, 664 * s];
+        let vs = vec![0.0, 2.0, 1.0, 3.0, 4.0, 5.0];
+        let tr = split_by_gap("v", ts, vs, 600 * s);
+        assert_eq!(tr.len(), 2);
+        assert_eq!(tr[0].ts_us, vec![0, 2 * s, s, 3 * s]);
+        assert_eq!(tr[0].speed_mps, vec![0.0, 2.0, 1.0, 3.0]);
+        assert_eq!(tr[1].trip_id, format!("auto-{}", 663 * s));
+        assert_eq!(tr[1].speed_mps, vec![4.0, 5.0]);
+    }
+
+    #[test]
+    fn gap_of_exactly_the_limit_does_not_split() {
+        let tr = split_by_gap("v", vec![0, 600_000_000], vec![1.0, 1.0], 600_000_000);
+        assert_eq!(tr.len(), 1);
+    }
+
+    #[test]
+    fn hive_partitions_from_path() {
+        let p = Path::new("/data/fleet/vehicle_id=truck-7/date=2024-01-02/part-0.parquet");
+        assert_eq!(hive_partitions(p), vec![("vehicle_id".into(), "truck-7".into()), ("date".into(), "2024-01-02".into())]);
+    }
+
+    #[test]
+    fn time_units() {
+        assert_eq!(IntTimeUnit::S.to_us(2), 2_000_000);
+        assert_eq!(IntTimeUnit::Ms.to_us(2), 2_000);
+        assert_eq!(IntTimeUnit::Ns.to_us(2_999), 2);
+        assert_eq!(IntTimeUnit::Ns.to_us(-1), -1);
+    }
+}
