@@ -55,6 +55,22 @@ fn golden_hd_time() {
         let svg = std::fs::read_to_string(out.join(f)).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("<rect"), "{f}");
     }
+    // sample-data/stats/deceleration_stats.parquet (read by later stages) is this table.
+    let committed = root().join("sample-data/stats/deceleration_stats.parquet");
+    if std::env::var_os("GOLDEN_BLESS").is_some() {
+        std::fs::create_dir_all(committed.parent().unwrap()).unwrap();
+        std::fs::copy(out.join("deceleration_stats.parquet"), &committed).unwrap();
+    }
+    let stored = corridor_pipeline::stats_table::read_stats(&committed).unwrap().table;
+    assert_eq!(stored, o.table, "{} is stale: run GOLDEN_BLESS=1 cargo test -p corridor-tests", committed.display());
+    let decel = corridor_pipeline::stats_table::read_decel_table(&committed).unwrap();
+    let fresh = o.table.to_decel_table();
+    assert_eq!(decel.bins.len(), fresh.bins.len());
+    for (a, b) in decel.bins.iter().zip(&fresh.bins) {
+        assert_eq!((a.bin1, a.bin2, a.count, a.dmu_mps2), (b.bin1, b.bin2, b.count, b.dmu_mps2));
+        assert!(a.sigma_mps2 == b.sigma_mps2 || (a.sigma_mps2.is_nan() && b.sigma_mps2.is_nan() && a.count < 2));
+    }
+    assert_eq!((decel.bin_width_kmh, decel.top_kmh), (5.0, 90.0));
     let filtered = read_parquet(&out.join("filtered.parquet")).unwrap();
     assert_eq!(filtered.height() as u64, o.manifest.totals.detail.segment.samples_out);
 }
