@@ -3,5 +3,6 @@
 
 mod bad_input;
 mod fixtures;
+mod merge_prop;
 mod stats;
 mod util;
