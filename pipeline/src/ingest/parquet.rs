@@ -156,7 +156,7 @@ fn type_name(dt: &DataType) -> String {
 }
 
 /// Reads a column of labels as strings (strings, categoricals and integers accepted).
-fn labels(path: &Path, df: &DataFrame, name: &str) -> Result<Vec<Option<String>>> {
+fn labels(path: &Path, df: &DataFrame, name: &str) -> Result<StringChunked> {
     let c = df.column(name).map_err(|e| Error::polars(path, e))?;
     let s = c.as_materialized_series();
     let ok = matches!(s.dtype(), DataType::String | DataType::Categorical(..) | DataType::Enum(..)) || s.dtype().is_integer();
@@ -164,8 +164,7 @@ fn labels(path: &Path, df: &DataFrame, name: &str) -> Result<Vec<Option<String>>
         return Err(reject(path, format!("column `{name}` has type {}, expected a string or integer", type_name(s.dtype()))));
     }
     let s = s.cast(&DataType::String).map_err(|e| Error::polars(path, e))?;
-    let ca = s.str().map_err(|e| Error::polars(path, e))?;
-    Ok(ca.iter().map(|v| v.map(str::to_owned)).collect())
+    Ok(s.str().map_err(|e| Error::polars(path, e))?.clone())
 }
 
 /// Reads the time column as µs (None for nulls).
@@ -274,22 +273,36 @@ pub fn read_parquet_traces(path: &Path, st: &ParquetSettings) -> Result<ParquetR
     let default_trip = part(&st.trip_col);
 
     let mut time_null = 0u64;
-    // (vehicle, trip or None) → index into `groups`, in order of first appearance.
+    let veh_col: Option<Vec<Option<&str>>> = vehicles.as_ref().map(|c| c.iter().collect());
+    let trip_col: Option<Vec<Option<&str>>> = trips.as_ref().map(|c| c.iter().collect());
+    // (vehicle, trip or None) → index into `groups`, in order of first appearance. Rows of one
+    // trip usually come in runs, so the last key is checked before hashing.
     let mut index: HashMap<(String, Option<String>), usize> = HashMap::new();
     let mut groups: Vec<((String, Option<String>), Vec<i64>, Vec<f64>)> = Vec::new();
+    let mut last: Option<(Option<&str>, Option<&str>, usize)> = None;
     for i in 0..rows {
         let Some(t) = time[i] else {
             time_null += 1;
             continue;
         };
         let v = speed[i].unwrap_or(f64::NAN);
-        let veh = vehicles.as_ref().and_then(|c| c[i].clone()).unwrap_or_else(|| default_vehicle.clone());
-        let trip = trips.as_ref().and_then(|c| c[i].clone()).or_else(|| default_trip.clone());
-        let key = (veh, trip);
-        let g = *index.entry(key.clone()).or_insert_with(|| {
-            groups.push((key, Vec::new(), Vec::new()));
-            groups.len() - 1
-        });
+        let veh = veh_col.as_ref().and_then(|c| c[i]);
+        let trip = trip_col.as_ref().and_then(|c| c[i]);
+        let g = match last {
+            Some((lv, lt, g)) if lv == veh && lt == trip => g,
+            _ => {
+                let key = (
+                    veh.map_or_else(|| default_vehicle.clone(), str::to_owned),
+                    trip.map(str::to_owned).or_else(|| default_trip.clone()),
+                );
+                let g = *index.entry(key.clone()).or_insert_with(|| {
+                    groups.push((key, Vec::new(), Vec::new()));
+                    groups.len() - 1
+                });
+                last = Some((veh, trip, g));
+                g
+            }
+        };
         groups[g].1.push(t);
         groups[g].2.push(v);
     }
