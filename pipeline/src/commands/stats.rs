@@ -62,6 +62,8 @@ impl McapSettings {
             field: self.field.clone(),
             time_source: self.time_source,
             speed_unit_kmh: self.speed_unit == SpeedUnit::Kmh,
+            #[allow(clippy::needless_update)]
+            ..McapOptions::default()
         }
     }
 }

@@ -214,3 +214,29 @@ fn usage_errors() {
     c.settings.chapter3.detect.trim_fraction = 0.6;
     assert!(run_stats(&c).unwrap_err().to_string().contains("trim_fraction"));
 }
+
+/// MCAP files go through the same manifest and exit-code path: a broken file and a recording
+/// without a speed topic are rejected with a reason, next to a good Parquet file.
+#[test]
+fn bad_mcap_files_are_rejected_in_the_manifest() {
+    let dir = tmp("bad-mcap");
+    let (ts, v) = good_trace();
+    write_log(&dir.join("good.parquet"), "good", "1", &ts, &v);
+    let foreign = root().join("sample-data/mcap/foreign");
+    let inputs = vec![
+        dir.join("good.parquet").display().to_string(),
+        foreign.join("chunk_not_closed.mcap").display().to_string(),
+        foreign.join("compressed.mcap").display().to_string(),
+    ];
+    let o = run_stats(&StatsConfig::new(inputs.clone(), dir.join("out"))).unwrap();
+    assert_eq!(o.exit_code, 3);
+    assert_eq!(o.manifest.inputs_ok, 1);
+    for p in &inputs[1..] {
+        let e = o.manifest.entry(p).unwrap();
+        assert_eq!((e.status, e.format.as_str()), (InputStatus::Rejected, "mcap"), "{e:?}");
+        let r = e.reason.as_deref().unwrap();
+        assert!(!r.is_empty());
+        assert!(o.messages.iter().any(|m| m.starts_with("rejected: ") && m.contains(p.as_str())), "{:?}", o.messages);
+    }
+    assert_eq!(o.table.total_count(), 1);
+}
