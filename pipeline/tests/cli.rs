@@ -59,6 +59,16 @@ fn exit_codes_and_config() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("c.toml"));
     assert_eq!(corridor().args(["stats", "--speed-unit", "furlongs"]).output().unwrap().status.code(), Some(2));
+
+    // Precedence: defaults < config file < flags; the settings used land in the manifest.
+    std::fs::remove_file(dir.join("in/bad.parquet")).unwrap();
+    std::fs::write(dir.join("c.toml"), "[chapter3.filter]\ncutoff_hz = 2.0\n[chapter3.detect]\ntrim_fraction = 0.2\n").unwrap();
+    let o = run(&["--cutoff-hz", "1.5"]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let m: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("out/manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["settings"]["chapter3"]["filter"]["cutoff_hz"], 1.5);
+    assert_eq!(m["settings"]["chapter3"]["detect"]["trim_fraction"], 0.2);
+    assert_eq!(m["settings"]["chapter3"]["filter"]["order"], 2);
 }
 
 #[test]

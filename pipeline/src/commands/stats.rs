@@ -55,14 +55,14 @@ pub struct McapSettings {
 }
 
 impl McapSettings {
-    /// The reader options.
+    /// The reader options (`..Default` keeps this compiling if the reader gains options).
+    #[allow(clippy::needless_update)]
     pub fn options(&self) -> McapOptions {
         McapOptions {
             topic: self.topic.clone(),
             field: self.field.clone(),
             time_source: self.time_source,
             speed_unit_kmh: self.speed_unit == SpeedUnit::Kmh,
-            #[allow(clippy::needless_update)]
             ..McapOptions::default()
         }
     }
