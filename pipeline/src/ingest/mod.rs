@@ -72,7 +72,7 @@ fn walk(dir: &std::path::Path, out: &mut Vec<InputFile>) -> crate::Result<()> {
 /// Parquet); a directory is walked recursively (sorted, hidden and `_`-prefixed entries
 /// skipped) for `.parquet`, `.pq` and `.mcap` files, so hive-partitioned trees
 /// (`vehicle_id=…/date=…/part.parquet`) work; anything else is a glob pattern (`*`, `?`, `[…]`,
-/// `**`), whose matches are handled the same way. A path that does not exist, a glob without
+/// `**`; a leading dot must be matched literally), whose matches are handled the same way. A path that does not exist, a glob without
 /// matches or an input without any log file is a usage error. Duplicates are removed (first kept).
 pub fn discover_inputs(inputs: &[String]) -> crate::Result<Vec<InputFile>> {
     use std::path::{Path, PathBuf};
@@ -92,7 +92,8 @@ pub fn discover_inputs(inputs: &[String]) -> crate::Result<Vec<InputFile>> {
         if p.exists() {
             add(p.to_path_buf(), &mut out)?;
         } else if input.contains(['*', '?', '[']) {
-            let paths = glob::glob(input).map_err(|e| crate::Error::Usage(format!("bad glob pattern `{input}`: {e}")))?;
+            let opts = glob::MatchOptions { require_literal_leading_dot: true, ..glob::MatchOptions::new() };
+            let paths = glob::glob_with(input, opts).map_err(|e| crate::Error::Usage(format!("bad glob pattern `{input}`: {e}")))?;
             let mut matches: Vec<PathBuf> = paths.filter_map(|r| r.ok()).collect();
             matches.sort();
             for m in matches {
@@ -108,4 +109,56 @@ pub fn discover_inputs(inputs: &[String]) -> crate::Result<Vec<InputFile>> {
     let mut seen = std::collections::HashSet::new();
     out.retain(|f| seen.insert(f.path.clone()));
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn touch(p: &std::path::Path) {
+        std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+        std::fs::write(p, b"x").unwrap();
+    }
+
+    #[test]
+    fn discovery_walks_trees_globs_and_dedups() {
+        let d = std::env::temp_dir().join(format!("corridor-discover-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        for f in [
+            "fleet/vehicle_id=a/date=2024-01-01/part-0.parquet",
+            "fleet/vehicle_id=a/date=2024-01-02/part-0.PARQUET",
+            "fleet/vehicle_id=b/date=2024-01-01/x.mcap",
+            "fleet/vehicle_id=b/notes.txt",
+            "fleet/.hidden/y.parquet",
+            "fleet/_SUCCESS",
+            "fleet/_tmp/z.parquet",
+            "other/q.pq",
+        ] {
+            touch(&d.join(f));
+        }
+        let s = |p: &str| d.join(p).display().to_string();
+        let files = discover_inputs(&[s("fleet"), s("fleet/vehicle_id=a/date=2024-01-01/part-0.parquet"), s("other/*.pq")]).unwrap();
+        let got: Vec<(String, InputFormat)> =
+            files.iter().map(|f| (f.path.strip_prefix(&d).unwrap().display().to_string(), f.format)).collect();
+        assert_eq!(
+            got,
+            vec![
+                ("fleet/vehicle_id=a/date=2024-01-01/part-0.parquet".to_string(), InputFormat::Parquet),
+                ("fleet/vehicle_id=a/date=2024-01-02/part-0.PARQUET".to_string(), InputFormat::Parquet),
+                ("fleet/vehicle_id=b/date=2024-01-01/x.mcap".to_string(), InputFormat::Mcap),
+                ("other/q.pq".to_string(), InputFormat::Parquet),
+            ]
+        );
+        let all = discover_inputs(&[format!("{}/fleet/**/*.parquet", d.display())]).unwrap();
+        // Case-sensitive, and `*` does not match a leading dot (hidden files stay hidden).
+        assert_eq!(all.len(), 2, "{all:?}");
+        assert!(all[0].path.ends_with("fleet/_tmp/z.parquet"));
+        let e = discover_inputs(&[s("missing")]).unwrap_err().to_string();
+        assert!(e.contains("does not exist"), "{e}");
+        let e = discover_inputs(&[s("fleet/vehicle_id=b/*.txt")]).unwrap_err().to_string();
+        assert!(e.contains("holds no"), "{e}");
+        // An explicitly named file is taken whatever its extension (it may be rejected later).
+        assert_eq!(discover_inputs(&[s("fleet/vehicle_id=b/notes.txt")]).unwrap()[0].format, InputFormat::Parquet);
+        std::fs::remove_dir_all(&d).unwrap();
+    }
 }
