@@ -72,7 +72,8 @@ fn walk(dir: &std::path::Path, out: &mut Vec<InputFile>) -> crate::Result<()> {
 /// Parquet); a directory is walked recursively (sorted, hidden and `_`-prefixed entries
 /// skipped) for `.parquet`, `.pq` and `.mcap` files, so hive-partitioned trees
 /// (`vehicle_id=…/date=…/part.parquet`) work; anything else is a glob pattern (`*`, `?`, `[…]`,
-/// `**`; a leading dot must be matched literally), whose matches are handled the same way. A path that does not exist, a glob without
+/// `**`; a leading dot must be matched literally), whose matching directories are walked and
+/// whose matching files are taken when they have a log extension. A path that does not exist, a glob without
 /// matches or an input without any log file is a usage error. Duplicates are removed (first kept).
 pub fn discover_inputs(inputs: &[String]) -> crate::Result<Vec<InputFile>> {
     use std::path::{Path, PathBuf};
@@ -97,7 +98,10 @@ pub fn discover_inputs(inputs: &[String]) -> crate::Result<Vec<InputFile>> {
             let mut matches: Vec<PathBuf> = paths.filter_map(|r| r.ok()).collect();
             matches.sort();
             for m in matches {
-                add(m, &mut out)?;
+                // Like a directory walk, a pattern picks only log files by extension.
+                if m.is_dir() || format_of(&m).is_some() {
+                    add(m, &mut out)?;
+                }
             }
         } else {
             return Err(crate::Error::Usage(format!("input `{input}` does not exist")));
