@@ -381,4 +381,35 @@ mod tests {
         assert_eq!(IntTimeUnit::Ns.to_us(2_999), 2);
         assert_eq!(IntTimeUnit::Ns.to_us(-1), -1);
     }
+
+    fn write(name: &str, df: &mut DataFrame) -> std::path::PathBuf {
+        let d = std::env::temp_dir().join(format!("corridor-pq-{}", std::process::id()));
+        let p = d.join(name);
+        crate::io::write_parquet(&p, df, &Default::default()).unwrap();
+        p
+    }
+
+    #[test]
+    fn integer_ids_nulls_float32_and_timestamps() {
+        let ts = Series::new("t".into(), [Some(3_000i64), None, Some(1_000), Some(2_000)])
+            .cast(&DataType::Datetime(TimeUnit::Milliseconds, Some(polars::prelude::TimeZone::UTC)))
+            .unwrap();
+        let mut df = DataFrame::new_infer_height(vec![
+            ts.into(),
+            Series::new("v".into(), [Some(36.0f32), Some(1.0), None, Some(18.0)]).into(),
+            Series::new("veh".into(), [7i64, 7, 7, 8]).into(),
+        ])
+        .unwrap();
+        let p = write("a.parquet", &mut df);
+        let st = ParquetSettings { time_col: "t".into(), speed_col: "v".into(), speed_unit: SpeedUnit::Kmh, vehicle_col: "veh".into(), ..Default::default() };
+        let r = read_parquet_traces(&p, &st).unwrap();
+        assert_eq!((r.rows, r.time_null, r.trips_from_gaps), (4, 1, true));
+        assert_eq!(r.traces.len(), 2);
+        let a = &r.traces[0];
+        assert_eq!((a.vehicle_id.as_str(), a.trip_id.as_str()), ("7", "auto-1000000"));
+        assert_eq!(a.ts_us, vec![3_000_000, 1_000_000]);
+        assert!((a.speed_mps[0] - 10.0).abs() < 1e-12 && a.speed_mps[1].is_nan());
+        assert_eq!(r.traces[1].vehicle_id, "8");
+        assert!((r.traces[1].speed_mps[0] - 5.0).abs() < 1e-12);
+    }
 }
