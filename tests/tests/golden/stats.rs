@@ -73,6 +73,23 @@ fn golden_hd_time() {
     assert_eq!((decel.bin_width_kmh, decel.top_kmh), (5.0, 90.0));
     let filtered = read_parquet(&out.join("filtered.parquet")).unwrap();
     assert_eq!(filtered.height() as u64, o.manifest.totals.detail.segment.samples_out);
+    // 1 Hz cycles are used unfiltered (speed_filtered = speed), 10 Hz ones are filtered.
+    let flag = filtered.column("filtered").unwrap().bool().unwrap().clone();
+    let raw = filtered.column("speed_mps").unwrap().f64().unwrap().clone();
+    let low = filtered.column("speed_filtered_mps").unwrap().f64().unwrap().clone();
+    let (mut same_unfiltered, mut n_unfiltered, mut differ_filtered) = (0, 0, 0);
+    for i in 0..filtered.height() {
+        let (f, a, b) = (flag.get(i).unwrap(), raw.get(i).unwrap(), low.get(i).unwrap());
+        if f {
+            differ_filtered += usize::from((a - b).abs() > 1e-6);
+        } else {
+            n_unfiltered += 1;
+            same_unfiltered += usize::from(a == b);
+        }
+    }
+    assert!(n_unfiltered > 0 && same_unfiltered == n_unfiltered);
+    assert!(differ_filtered > 1000, "{differ_filtered}");
+    assert_eq!(o.manifest.totals.segments_unfiltered, 12);
 }
 
 /// Per-file tables merged with `--merge` equal the table of one run over all files.
