@@ -89,7 +89,12 @@ impl StatsSettings {
 
     /// The defaults as commented TOML.
     pub fn default_toml() -> String {
-        let body = toml::to_string(&StatsSettings::default()).unwrap_or_default();
+        let body = toml::to_string(&StatsSettings::default()).unwrap_or_default().replacen(
+            "[mcap]\n",
+            "[mcap]\n# topic = \"/vehicle/speed\"    # unset: the only topic with a known speed message\n\
+             # field = \"twist.linear.x\"    # unset: the message's natural speed\n",
+            1,
+        );
         format!(
             "# corridor stats settings (defaults). Pass with --config FILE; command-line flags override it.\n\
              # Unknown keys are errors. Chapter 3 values are the thesis defaults (§3.3).\n{body}"
