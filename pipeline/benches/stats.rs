@@ -91,12 +91,20 @@ fn main() {
         lf.select([col("vehicle_id"), col("trip_id"), col("ts_us"), col("speed_mps")]).collect().unwrap().height()
     });
     assert_eq!(rows, samples);
+    let files: Vec<_> = std::fs::read_dir(dir.join("logs")).unwrap().map(|e| e.unwrap().path()).collect();
+    let st = corridor_pipeline::ingest::parquet::ParquetSettings::default();
+    let (t_ingest, n_ingest) = best_of(3, || {
+        use rayon::prelude::*;
+        files.par_iter().map(|p| corridor_pipeline::ingest::parquet::read_parquet_traces(p, &st).unwrap().traces[0].ts_us.len()).sum::<usize>()
+    });
+    assert_eq!(n_ingest, samples);
     let cfg = StatsConfig::new(vec![dir.join("logs").display().to_string()], dir.join("out"));
     let (t_stats, outcome) = best_of(3, || run_stats(&cfg).unwrap());
     assert_eq!(outcome.exit_code, 0);
     let scan_rate = samples as f64 / t_scan;
     let stats_rate = samples as f64 / t_stats;
     println!("bare polars scan (4 columns, collect): {t_scan:.3} s  {:.2} M samples/s", scan_rate / 1e6);
+    println!("ingest only (read_parquet_traces):     {t_ingest:.3} s  {:.2} M samples/s", samples as f64 / t_ingest / 1e6);
     println!(
         "corridor stats end to end:             {t_stats:.3} s  {:.2} M samples/s  ({} decelerations)",
         stats_rate / 1e6,

@@ -167,8 +167,11 @@ fn labels(path: &Path, df: &DataFrame, name: &str) -> Result<StringChunked> {
     Ok(s.str().map_err(|e| Error::polars(path, e))?.clone())
 }
 
-/// Reads the time column as µs (None for nulls).
-fn times_us(path: &Path, df: &DataFrame, name: &str, unit: IntTimeUnit) -> Result<Vec<Option<i64>>> {
+/// Marks a null time in [`times_us`].
+const NULL_TIME: i64 = i64::MIN;
+
+/// Reads the time column as µs ([`NULL_TIME`] for nulls).
+fn times_us(path: &Path, df: &DataFrame, name: &str, unit: IntTimeUnit) -> Result<Vec<i64>> {
     let c = df.column(name).map_err(|e| Error::polars(path, e))?;
     let s = c.as_materialized_series();
     let err = |e| Error::polars(path, e);
@@ -181,24 +184,29 @@ fn times_us(path: &Path, df: &DataFrame, name: &str, unit: IntTimeUnit) -> Resul
                 TimeUnit::Microseconds => v,
                 TimeUnit::Milliseconds => v.saturating_mul(1_000),
             };
-            Ok(ca.iter().map(|v| v.map(f)).collect())
+            Ok(ca.iter().map(|v| v.map_or(NULL_TIME, f)).collect())
         }
         DataType::Float32 | DataType::Float64 => {
             let f = s.cast(&DataType::Float64).map_err(err)?;
             let ca = f.f64().map_err(err)?;
-            Ok(ca.iter().map(|v| v.filter(|x| x.is_finite()).map(|x| (x * 1e6).round() as i64)).collect())
+            Ok(ca.iter().map(|v| v.filter(|x| x.is_finite()).map_or(NULL_TIME, |x| (x * 1e6).round() as i64)).collect())
         }
         dt if dt.is_integer() => {
             let i = s.cast(&DataType::Int64).map_err(err)?;
             let ca = i.i64().map_err(err)?;
-            Ok(ca.iter().map(|v| v.map(|x| unit.to_us(x))).collect())
+            if ca.null_count() == 0 && unit == IntTimeUnit::Us {
+                if let Ok(sl) = ca.cont_slice() {
+                    return Ok(sl.to_vec());
+                }
+            }
+            Ok(ca.iter().map(|v| v.map_or(NULL_TIME, |x| unit.to_us(x))).collect())
         }
         dt => Err(reject(path, format!("column `{name}` has type {}, expected an integer (read as {}), a timestamp or float seconds", type_name(&dt), unit.name()))),
     }
 }
 
-/// Reads the speed column as m/s (None for nulls).
-fn speeds_mps(path: &Path, df: &DataFrame, name: &str, unit: SpeedUnit) -> Result<Vec<Option<f64>>> {
+/// Reads the speed column as m/s (NaN for nulls, so the segment stage counts them).
+fn speeds_mps(path: &Path, df: &DataFrame, name: &str, unit: SpeedUnit) -> Result<Vec<f64>> {
     let c = df.column(name).map_err(|e| Error::polars(path, e))?;
     let s = c.as_materialized_series();
     if !matches!(s.dtype(), DataType::Float32 | DataType::Float64) {
@@ -207,7 +215,12 @@ fn speeds_mps(path: &Path, df: &DataFrame, name: &str, unit: SpeedUnit) -> Resul
     let f = s.cast(&DataType::Float64).map_err(|e| Error::polars(path, e))?;
     let ca = f.f64().map_err(|e| Error::polars(path, e))?;
     let k = unit.to_mps();
-    Ok(ca.iter().map(|v| v.map(|x| x * k)).collect())
+    if ca.null_count() == 0 && k == 1.0 {
+        if let Ok(sl) = ca.cont_slice() {
+            return Ok(sl.to_vec());
+        }
+    }
+    Ok(ca.iter().map(|v| v.map_or(f64::NAN, |x| x * k)).collect())
 }
 
 /// Hive partition `key=value` pairs in the directories of `path` (outermost first).
@@ -272,6 +285,21 @@ pub fn read_parquet_traces(path: &Path, st: &ParquetSettings) -> Result<ParquetR
         .unwrap_or_default();
     let default_trip = part(&st.trip_col);
 
+    let null_times = time.iter().filter(|&&t| t == NULL_TIME).count();
+    let constant = |c: &Option<StringChunked>| {
+        c.as_ref().is_none_or(|ca| {
+            let first = ca.get(0);
+            first.is_some() && ca.iter().all(|v| v == first)
+        })
+    };
+    let trip_known = trips.is_some() || default_trip.is_some();
+    if null_times == 0 && trip_known && constant(&vehicles) && constant(&trips) {
+        // Fast path, the common layout: one trip per file, no null time — move the columns.
+        let vehicle_id = vehicles.as_ref().and_then(|c| c.get(0)).map_or_else(|| default_vehicle.clone(), str::to_owned);
+        let trip_id = trips.as_ref().and_then(|c| c.get(0)).map(str::to_owned).or(default_trip).unwrap_or_default();
+        let traces = vec![Trace { vehicle_id, trip_id, ts_us: time, speed_mps: speed }];
+        return Ok(ParquetRead { traces, rows: rows as u64, time_null: 0, trips_from_gaps: false });
+    }
     let mut time_null = 0u64;
     let veh_col: Option<Vec<Option<&str>>> = vehicles.as_ref().map(|c| c.iter().collect());
     let trip_col: Option<Vec<Option<&str>>> = trips.as_ref().map(|c| c.iter().collect());
@@ -281,11 +309,12 @@ pub fn read_parquet_traces(path: &Path, st: &ParquetSettings) -> Result<ParquetR
     let mut groups: Vec<((String, Option<String>), Vec<i64>, Vec<f64>)> = Vec::new();
     let mut last: Option<(Option<&str>, Option<&str>, usize)> = None;
     for i in 0..rows {
-        let Some(t) = time[i] else {
+        let t = time[i];
+        if t == NULL_TIME {
             time_null += 1;
             continue;
-        };
-        let v = speed[i].unwrap_or(f64::NAN);
+        }
+        let v = speed[i];
         let veh = veh_col.as_ref().and_then(|c| c[i]);
         let trip = trip_col.as_ref().and_then(|c| c[i]);
         let g = match last {
