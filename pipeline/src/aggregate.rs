@@ -140,6 +140,11 @@ impl StatsTable {
         Self { bin_width_kmh: settings.bin_width_kmh, top_kmh: settings.top_kmh, bins: BTreeMap::new() }
     }
 
+    /// An empty table for an explicit binning (e.g. read back from a stats file's metadata).
+    pub fn with_bins(bin_width_kmh: f64, top_kmh: f64) -> Self {
+        Self { bin_width_kmh, top_kmh, bins: BTreeMap::new() }
+    }
+
     /// Adds one deceleration to its (bin1, bin2) pair.
     pub fn add(&mut self, d: &Deceleration) {
         self.add_rate(d.bin1, d.bin2, d.rate_mps2);
@@ -307,6 +312,9 @@ mod tests {
         assert!(d.get(3, 0).unwrap().sigma_mps2.is_nan());
         let other = StatsTable::new(&DetectSettings { bin_width_kmh: 10.0, ..Default::default() });
         assert!(t.merge(&other).is_err());
+        let mut same = StatsTable::with_bins(5.0, 90.0);
+        same.merge(&t).unwrap();
+        assert_eq!(same, t);
     }
 
     proptest! {

@@ -77,9 +77,10 @@ impl TraceCounts {
         self.filter.used()
     }
 
-    /// All dropped segments (too short for segmentation or for the filter padding).
+    /// All dropped segments (too short or too irregular for segmentation, or too short for the
+    /// filter padding).
     pub fn segments_dropped(&self) -> u64 {
-        self.segment.dropped_short + self.filter.dropped_too_short
+        self.segment.dropped_short + self.segment.dropped_irregular + self.filter.dropped_too_short
     }
 
     /// Why nothing of the trace(s) reached detection, as a sentence for the manifest; `None`
@@ -102,13 +103,15 @@ impl TraceCounts {
         if s.segments == 0 {
             return Some(format!(
                 "no segment of at least {} s: {} valid samples ({} invalid, {} duplicate timestamps) in {} piece(s) \
-                 split at {} gap(s), all too short",
+                 split at {} gap(s): {} too short, {} too irregular to resample",
                 settings.segment.min_segment_s,
                 s.samples_in - invalid - s.duplicates,
                 invalid,
                 s.duplicates,
+                s.gaps + 1,
+                s.gaps,
                 s.dropped_short,
-                s.gaps
+                s.dropped_irregular
             ));
         }
         Some(format!(
@@ -310,6 +313,7 @@ mod tests {
                 ("unfiltered_nyquist", fc.unfiltered_nyquist),
                 ("dropped_too_short", fc.dropped_too_short),
             ];
+            assert_eq!(sc.dropped_irregular, 0, "{}", t.name);
             for (k, v) in got {
                 assert_eq!(Some(&v), case.counts.get(k), "{}: count {k}", t.name);
             }
@@ -376,7 +380,7 @@ mod tests {
         assert_eq!(
             r1.counts.unusable_reason(&d).unwrap(),
             "no segment of at least 10 s: 1 valid samples (0 invalid, 0 duplicate timestamps) in 1 piece(s) \
-             split at 0 gap(s), all too short"
+             split at 0 gap(s): 1 too short, 0 too irregular to resample"
         );
         // a 10 s segment at 0.8 Hz with a 0.1 Hz cut-off: kept by segmentation, but its
         // 9 samples are ≤ padlen 9 of an order-2 filter → dropped by the filter stage

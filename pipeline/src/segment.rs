@@ -30,6 +30,11 @@
 //! 6. **Short pieces** whose resampled duration `(n − 1)·dt` is below `min_segment_s` (10 s)
 //!    are dropped and counted ([`SegmentCounts::dropped_short`]; a single isolated sample is
 //!    such a piece).
+//! 7. **Irregular pieces** whose grid would hold more than [`MAX_GRID_EXPANSION`] (10) times
+//!    as many samples as the piece has raw samples (bursts of samples microseconds apart make
+//!    the median step tiny) are dropped and counted ([`SegmentCounts::dropped_irregular`]),
+//!    which bounds memory by the raw data. Ordinary dropouts (bridged holes shorter than the
+//!    gap threshold) stay far below that factor.
 //!
 //! Cost: O(n) for sorted input (O(n log n) otherwise), two passes and one allocation per
 //! output segment.
@@ -38,6 +43,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::ingest::Trace;
 use crate::{Error, Result};
+
+/// A piece whose uniform grid would exceed this many times its raw sample count is dropped
+/// as irregular (rule 7 of the module docs).
+pub const MAX_GRID_EXPANSION: usize = 10;
 
 /// Settings of the segment stage (DESIGN.md point 1). Defaults are the documented values.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -101,7 +110,12 @@ pub struct Segment {
 impl Segment {
     /// Timestamp of sample `i`, µs (rounded to the nearest µs).
     pub fn ts_us(&self, i: usize) -> i64 {
-        self.t0_us + self.offset_us(i as f64).round() as i64
+        self.ts_at_us(i as f64)
+    }
+
+    /// Timestamp of a fractional sample position, µs (rounded to the nearest µs).
+    pub fn ts_at_us(&self, pos: f64) -> i64 {
+        self.t0_us.saturating_add(self.offset_us(pos).round() as i64)
     }
 
     /// Time of (fractional) sample position `i` relative to `t0_us`, µs, unrounded.
@@ -154,6 +168,10 @@ pub struct SegmentCounts {
     pub dropped_short: u64,
     /// Raw (valid, de-duplicated) samples inside dropped short pieces.
     pub dropped_short_samples: u64,
+    /// Pieces dropped because their timing is too irregular for a uniform grid (rule 7).
+    pub dropped_irregular: u64,
+    /// Raw samples inside dropped irregular pieces.
+    pub dropped_irregular_samples: u64,
     /// Resampled samples in the kept segments.
     pub samples_out: u64,
 }
@@ -166,7 +184,7 @@ impl SegmentCounts {
 
     /// Raw samples that ended up in a kept segment.
     pub fn samples_used(&self) -> u64 {
-        self.samples_in - self.invalid() - self.duplicates - self.dropped_short_samples
+        self.samples_in - self.invalid() - self.duplicates - self.dropped_short_samples - self.dropped_irregular_samples
     }
 }
 
@@ -182,6 +200,8 @@ impl std::ops::AddAssign<&SegmentCounts> for SegmentCounts {
         self.segments += o.segments;
         self.dropped_short += o.dropped_short;
         self.dropped_short_samples += o.dropped_short_samples;
+        self.dropped_irregular += o.dropped_irregular;
+        self.dropped_irregular_samples += o.dropped_irregular_samples;
         self.samples_out += o.samples_out;
     }
 }
@@ -214,7 +234,7 @@ fn median_step_us(ts: &[i64], scratch: &mut Vec<i64>) -> Option<f64> {
         return None;
     }
     scratch.clear();
-    scratch.extend(ts.windows(2).map(|w| w[1] - w[0]));
+    scratch.extend(ts.windows(2).map(|w| w[1].saturating_sub(w[0])));
     Some(median_in_place(scratch))
 }
 
@@ -291,7 +311,7 @@ pub fn segment_trace(trace: &Trace, settings: &SegmentSettings) -> Result<(Vec<S
     // 4. split at gaps.
     let threshold_us = (settings.min_gap_s * 1e6).max(settings.gap_factor * trip_median_us);
     let mut bounds = vec![0];
-    bounds.extend((1..ts.len()).filter(|&i| (ts[i] - ts[i - 1]) as f64 > threshold_us));
+    bounds.extend((1..ts.len()).filter(|&i| ts[i].saturating_sub(ts[i - 1]) as f64 > threshold_us));
     bounds.push(ts.len());
     counts.gaps = (bounds.len() - 2) as u64;
     let single = bounds.len() == 2;
@@ -299,9 +319,13 @@ pub fn segment_trace(trace: &Trace, settings: &SegmentSettings) -> Result<(Vec<S
         let (start, end) = (b[0], b[1]);
         let (pts, pvs) = (&ts[start..end], &vs[start..end]);
         let dt_us = if single { Some(trip_median_us) } else { median_step_us(pts, &mut scratch) };
-        let resampled = dt_us.and_then(|dt_us| resample_piece(pts, pvs, dt_us, settings.min_segment_s).map(|v| (dt_us, v)));
+        let resampled = match dt_us {
+            Some(dt_us) => resample_piece(pts, pvs, dt_us, settings.min_segment_s),
+            None => Piece::Short,
+        };
         match resampled {
-            Some((dt_us, speed_mps)) => {
+            Piece::Grid(speed_mps) => {
+                let dt_us = dt_us.expect("a grid has a step");
                 counts.segments += 1;
                 counts.samples_out += speed_mps.len() as u64;
                 out.push(Segment {
@@ -312,48 +336,63 @@ pub fn segment_trace(trace: &Trace, settings: &SegmentSettings) -> Result<(Vec<S
                     speed_mps,
                 });
             }
-            None => {
+            Piece::Short => {
                 counts.dropped_short += 1;
                 counts.dropped_short_samples += (end - start) as u64;
+            }
+            Piece::Irregular => {
+                counts.dropped_irregular += 1;
+                counts.dropped_irregular_samples += (end - start) as u64;
             }
         }
     }
     Ok((out, counts))
 }
 
+/// What became of one gap-free piece.
+enum Piece {
+    Grid(Vec<f64>),
+    Short,
+    Irregular,
+}
+
 /// 5.–6.: resamples one gap-free piece (strictly increasing times, ≥ 2 samples) onto the grid
-/// `t0 + k·dt_us`; `None` when the result is shorter than `min_segment_s`.
-fn resample_piece(ts: &[i64], vs: &[f64], dt_us: f64, min_segment_s: f64) -> Option<Vec<f64>> {
+/// `t0 + k·dt_us` (rules 5–7).
+fn resample_piece(ts: &[i64], vs: &[f64], dt_us: f64, min_segment_s: f64) -> Piece {
     let t0 = ts[0];
-    let span_us = (ts[ts.len() - 1] - t0) as f64;
-    let n = (span_us / dt_us).floor() as usize + 1;
-    if ((n - 1) as f64) * (dt_us / 1e6) < min_segment_s {
-        return None;
+    let span_us = ts[ts.len() - 1].saturating_sub(t0) as f64;
+    let n_f = (span_us / dt_us).floor() + 1.0;
+    if (n_f - 1.0) * (dt_us / 1e6) < min_segment_s {
+        return Piece::Short;
     }
+    if n_f > (MAX_GRID_EXPANSION * ts.len()) as f64 {
+        return Piece::Irregular;
+    }
+    let n = n_f as usize;
     // already uniform (the common case for clean logs): the grid is the samples
     if n == ts.len() && dt_us.fract() == 0.0 {
         let d = dt_us as i64;
-        if ts.windows(2).all(|w| w[1] - w[0] == d) {
-            return Some(vs.to_vec());
+        if ts.windows(2).all(|w| w[1].saturating_sub(w[0]) == d) {
+            return Piece::Grid(vs.to_vec());
         }
     }
     let mut speed = Vec::with_capacity(n);
     let mut j = 0; // ts[j] - t0 <= t < ts[j+1] - t0
     for k in 0..n {
         let t = k as f64 * dt_us;
-        while j + 1 < ts.len() && ((ts[j + 1] - t0) as f64) <= t {
+        while j + 1 < ts.len() && (ts[j + 1].saturating_sub(t0) as f64) <= t {
             j += 1;
         }
         if j + 1 == ts.len() {
             speed.push(vs[j]);
             continue;
         }
-        let ta = (ts[j] - t0) as f64;
-        let tb = (ts[j + 1] - t0) as f64;
+        let ta = ts[j].saturating_sub(t0) as f64;
+        let tb = ts[j + 1].saturating_sub(t0) as f64;
         let w = (t - ta) / (tb - ta);
         speed.push(vs[j] + w * (vs[j + 1] - vs[j]));
     }
-    Some(speed)
+    Piece::Grid(speed)
 }
 
 #[cfg(test)]
@@ -552,6 +591,22 @@ mod tests {
             }
             proptest::prop_assert_eq!(c.segments + c.dropped_short, c.gaps + 1);
         }
+    }
+
+    #[test]
+    fn bursts_with_a_tiny_median_step_are_dropped_as_irregular() {
+        // pairs of samples 1 µs apart every 100 ms: the median step is 1 µs, the grid would
+        // hold 100 000 samples per raw pair
+        let ts: Vec<i64> = (0..400).map(|i| (i / 2) * 100_000 + (i % 2)).collect();
+        let vs = vec![5.0; ts.len()];
+        let (segs, c) = segment_trace(&trace(ts, vs), &SegmentSettings::default()).unwrap();
+        assert!(segs.is_empty());
+        assert_eq!((c.dropped_irregular, c.dropped_irregular_samples, c.samples_used()), (1, 400, 0));
+        // extreme timestamps do not overflow (two samples: their step is the median, no gap)
+        let (segs, c) = segment_trace(&trace(vec![i64::MIN, i64::MAX], vec![1.0, 1.0]), &SegmentSettings::default()).unwrap();
+        assert_eq!((c.samples_in, c.gaps, segs.len()), (2, 0, 1));
+        assert_eq!(segs[0].t0_us, i64::MIN);
+        assert!(segs[0].ts_us(1) > i64::MIN);
     }
 
     #[test]
