@@ -21,6 +21,7 @@ import math
 import os
 
 import numpy as np
+import scipy
 from scipy import signal
 
 rng = np.random.default_rng(3)
@@ -192,8 +193,8 @@ def main():
         print(tr["name"], counts, len(decels), "decelerations")
     path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "chapter3_vectors.json")
     with open(path, "w") as fh:
-        json.dump(dict(generator="pipeline/tests/data/make_chapter3_vectors.py", cases=cases), fh,
-                  separators=(",", ":"))
+        json.dump(dict(generator="pipeline/tests/data/make_chapter3_vectors.py", scipy=scipy.__version__,
+                       numpy=np.__version__, cases=cases), fh, separators=(",", ":"))
         fh.write("\n")
     print(f"wrote {path} ({os.path.getsize(path)} bytes)")
 
