@@ -190,6 +190,7 @@ pub fn process_trace(trace: &Trace, settings: &Chapter3Settings, keep_filtered: 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
 
     fn decel_trace(rate_hz: f64, rate_mps2: f64, v1: f64, v2: f64) -> Trace {
         let dt_us = (1e6 / rate_hz) as i64;
@@ -403,6 +404,43 @@ mod tests {
         total += r.counts;
         total += &r.counts;
         assert_eq!(total.filter.dropped_too_short, 2);
+    }
+
+    proptest::proptest! {
+        /// Garbage in (shuffled, duplicated, NaN, negative, too fast, gaps): no panic, no
+        /// error, and the books balance.
+        #[test]
+        fn any_trace_is_processed_and_accounted_for(
+            samples in proptest::collection::vec(
+                (0i64..4_000_000, proptest::prop_oneof![
+                    8 => 0.0f64..30.0,
+                    1 => proptest::prop_oneof![Just(f64::NAN), Just(-1.0), Just(80.0), Just(f64::INFINITY)],
+                ]),
+                0..500),
+            step_us in proptest::prop_oneof![Just(10_000i64), Just(50_000), Just(1_000_000)],
+        ) {
+            let trace = Trace {
+                vehicle_id: "v".into(),
+                trip_id: "t".into(),
+                ts_us: samples.iter().map(|s| s.0 / 1000 * step_us).collect(),
+                speed_mps: samples.iter().map(|s| s.1).collect(),
+            };
+            let st = Chapter3Settings::default();
+            let r = process_trace(&trace, &st, true).unwrap();
+            let c = &r.counts;
+            prop_assert_eq!(c.segment.samples_in, samples.len() as u64);
+            prop_assert!(c.segment.samples_used() <= c.segment.samples_in);
+            prop_assert_eq!(c.segment.segments, c.filter.filtered + c.filter.unfiltered_nyquist + c.filter.dropped_too_short);
+            prop_assert_eq!(c.segment.segments + c.segment.dropped_short + c.segment.dropped_irregular,
+                if c.segment.samples_in == c.segment.invalid() { 0 } else { c.segment.gaps + 1 });
+            prop_assert_eq!(c.detect.kept, r.decelerations.len() as u64);
+            prop_assert_eq!(r.filtered.as_ref().map(|f| f.len() as u64), Some(c.segments_used()));
+            prop_assert_eq!(c.unusable_reason(&st).is_none(), c.segments_used() > 0);
+            for d in &r.decelerations {
+                prop_assert!(d.t_start_us < d.t_end_us && d.rate_mps2 > 0.0);
+                prop_assert!(d.bin1 >= d.bin2 + 2);
+            }
+        }
     }
 
     #[test]

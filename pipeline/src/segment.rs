@@ -36,8 +36,8 @@
 //!    which bounds memory by the raw data. Ordinary dropouts (bridged holes shorter than the
 //!    gap threshold) stay far below that factor.
 //!
-//! Cost: O(n) for sorted input (O(n log n) otherwise), two passes and one allocation per
-//! output segment.
+//! Cost: O(n) for sorted input (a few linear passes and one O(n) median selection), O(n log n)
+//! when a sort is needed; already uniform pieces are copied, not interpolated.
 
 use serde::{Deserialize, Serialize};
 
