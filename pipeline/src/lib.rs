@@ -3,7 +3,8 @@
 //! | stage | module | input | output table |
 //! |---|---|---|---|
 //! | ingest | [`ingest`] | Parquet / MCAP fleet logs | speed traces per (vehicle, trip) |
-//! | filter | [`filter`] | traces | filtered traces (`filtered`) |
+//! | segment | [`segment`] | traces | uniformly resampled segments |
+//! | filter | [`filter`] | segments | filtered segments (`filtered`) |
 //! | detect | [`detect`] | filtered traces | `decelerations` |
 //! | aggregate | [`aggregate`] | decelerations | `deceleration_stats` |
 //! | synth | [`synth`] | VECTO cycles + truth table | synthetic fleet logs |
@@ -11,6 +12,7 @@
 //! | simulate | [`simulate`] | cycle + vehicle | `trajectory`, `summary.json` |
 //! | optimise | [`optimize`] | corridor + vehicle | `trajectory`, `savings` |
 //!
+//! [`chapter3::process_trace`] runs segment → filter → detect for one trip.
 //! Parquet I/O goes through [`io`]; SVG figures through [`plot`]. Thesis chapter 3 semantics
 //! are documented in each stage module.
 
