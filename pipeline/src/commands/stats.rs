@@ -456,6 +456,15 @@ fn process_file(file: &InputFile, st: &StatsSettings, emit_filtered: bool) -> Fi
     if seg.duplicates > 0 {
         w.push(format!("{} samples with a duplicated timestamp dropped (first kept)", seg.duplicates));
     }
+    if seg.dropped_short + seg.dropped_irregular > 0 {
+        w.push(format!(
+            "{} segment(s) dropped: {} shorter than {} s, {} with timing too irregular to resample",
+            seg.dropped_short + seg.dropped_irregular,
+            seg.dropped_short,
+            st.chapter3.segment.min_segment_s,
+            seg.dropped_irregular
+        ));
+    }
     if seg.out_of_order > 0 {
         w.push(format!("{} samples out of time order (sorted)", seg.out_of_order));
     }

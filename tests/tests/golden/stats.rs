@@ -57,7 +57,9 @@ fn golden_hd_time() {
     }
     // sample-data/stats/deceleration_stats.parquet (read by later stages) is this table.
     let committed = root().join("sample-data/stats/deceleration_stats.parquet");
-    if std::env::var_os("GOLDEN_BLESS").is_some() {
+    // (Rewritten only when the table changed: its digest metadata names temp paths and mtimes.)
+    let current = corridor_pipeline::stats_table::read_stats(&committed).ok().map(|s| s.table);
+    if std::env::var_os("GOLDEN_BLESS").is_some() && current.as_ref() != Some(&o.table) {
         std::fs::create_dir_all(committed.parent().unwrap()).unwrap();
         std::fs::copy(out.join("deceleration_stats.parquet"), &committed).unwrap();
     }
