@@ -147,3 +147,49 @@ impl Manifest {
         self.inputs.iter().find(|e| e.path == path)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The schema declaration in `corridor-schemas` (TABLES.md) lists exactly the serialised keys.
+    #[test]
+    fn entry_keys_match_the_schema() {
+        let e = InputEntry {
+            path: "a".into(),
+            format: "parquet".into(),
+            status: InputStatus::Rejected,
+            reason: Some("r".into()),
+            warnings: vec![],
+            counts: Counts::default(),
+        };
+        let v = serde_json::to_value(&e).unwrap();
+        let mut keys: Vec<String> = Vec::new();
+        for (k, val) in v.as_object().unwrap() {
+            if k == "counts" {
+                keys.extend(val.as_object().unwrap().keys().map(|c| format!("counts.{c}")));
+            } else {
+                keys.push(k.clone());
+            }
+        }
+        keys.sort();
+        let mut want: Vec<String> = corridor_schemas::MANIFEST_INPUT.names().iter().map(|s| s.to_string()).collect();
+        want.sort();
+        assert_eq!(keys, want);
+        assert_eq!(v["status"], "rejected");
+    }
+
+    #[test]
+    fn counts_add_recomputes_the_summary() {
+        let mut d = TraceCounts::default();
+        d.segment.samples_in = 10;
+        d.segment.invalid_negative = 2;
+        d.detect.kept = 3;
+        d.detect.adjacent_bin = 1;
+        let mut a = Counts::new(10, 1, 1, 0, d);
+        a.add(&Counts::new(5, 0, 2, 1, d));
+        assert_eq!((a.rows, a.rows_time_null, a.trips, a.trips_unused), (15, 1, 3, 1));
+        assert_eq!((a.samples, a.samples_invalid, a.decelerations_kept), (20, 4, 6));
+        assert_eq!(a.decelerations_discarded["adjacent_bin"], 2);
+    }
+}

@@ -150,9 +150,39 @@ pub const FILTERED: Table = Table {
     ],
 };
 
+/// One input of `manifest.json` (JSON, not Parquet: the objects of its `inputs` array; the
+/// run totals have the same `counts`).
+pub const MANIFEST_INPUT: Table = Table {
+    name: "manifest_input",
+    version: 1,
+    doc: "One entry of `manifest.json` `inputs` (JSON). Every input file is listed; `counts` holds the summary counts below plus `detail` (per-stage counts).",
+    columns: &[
+        col("path", Utf8, "", "Input file as given or discovered."),
+        col("format", Utf8, "", "`parquet` or `mcap`."),
+        col("status", Utf8, "", "`ok` (used) or `rejected` (not used)."),
+        col("reason", Utf8, "", "Why the file was rejected; null when ok."),
+        col("warnings", Utf8, "", "List of problems that did not stop the file from being used."),
+        col("counts.rows", UInt64, "-", "Rows (Parquet) or messages (MCAP) read."),
+        col("counts.rows_time_null", UInt64, "-", "Rows dropped at ingest because their time was null."),
+        col("counts.trips", UInt64, "-", "Trips (vehicle_id, trip_id)."),
+        col("counts.trips_unused", UInt64, "-", "Trips without a usable segment."),
+        col("counts.samples", UInt64, "-", "Samples handed to the chapter 3 stages."),
+        col("counts.samples_invalid", UInt64, "-", "Samples dropped as NaN, negative or above max_speed_mps."),
+        col("counts.samples_duplicate_ts", UInt64, "-", "Samples dropped for a duplicated timestamp (first kept)."),
+        col("counts.samples_out_of_order", UInt64, "-", "Samples out of time order (sorted)."),
+        col("counts.segments", UInt64, "-", "Segments kept by segmentation."),
+        col("counts.segments_used", UInt64, "-", "Segments that reached detection."),
+        col("counts.segments_dropped", UInt64, "-", "Segments dropped (too short, irregular, too short for the filter)."),
+        col("counts.segments_unfiltered", UInt64, "-", "Segments used unfiltered (cut-off ≥ Nyquist)."),
+        col("counts.decelerations_kept", UInt64, "-", "Decelerations in the statistics."),
+        col("counts.decelerations_discarded", UInt64, "-", "Map reason → count: same_bin, adjacent_bin, zero_duration."),
+        col("counts.detail", Utf8, "", "Per-stage counts (segment, filter, detect) as written by the chapter 3 stages."),
+    ],
+};
+
 /// Every table in the project, in flow order (for TABLES.md).
 pub fn all_tables() -> Vec<&'static Table> {
-    vec![&FLEET_LOG, &FILTERED, &DECELERATIONS, &DECELERATION_STATS]
+    vec![&FLEET_LOG, &FILTERED, &DECELERATIONS, &DECELERATION_STATS, &MANIFEST_INPUT]
 }
 
 /// Renders TABLES.md.
