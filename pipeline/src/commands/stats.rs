@@ -4,8 +4,9 @@
 //! Flow: inputs ([`crate::ingest::discover_inputs`]: files, directory trees, hive partitions,
 //! globs) → per file, in parallel (rayon): read ([`crate::ingest::parquet`] or
 //! [`crate::ingest::mcap`]) → per trip, in parallel: [`crate::chapter3::process_trace`] →
-//! per-file [`StatsTable`] → merged in input order. Only one file per worker is in memory, so
-//! peak memory is bounded by the largest files, not by the fleet.
+//! per-file [`StatsTable`] → merged in input order. Files go in groups of two per worker, and
+//! only the decelerations and statistics of finished files are kept (`filtered.parquet` is
+//! streamed out per file), so peak memory is bounded by the largest files, not by the fleet.
 //!
 //! Outputs in `--out DIR` (each written atomically, Parquet with key-value metadata
 //! `corridor.settings` (settings JSON), `corridor.schema`, `corridor.version`,
@@ -316,18 +317,6 @@ struct FilteredColumns {
     filtered: Vec<bool>,
 }
 
-impl FilteredColumns {
-    fn append(&mut self, o: FilteredColumns) {
-        self.vehicle_id.extend(o.vehicle_id);
-        self.trip_id.extend(o.trip_id);
-        self.segment.extend(o.segment);
-        self.ts_us.extend(o.ts_us);
-        self.speed_mps.extend(o.speed_mps);
-        self.speed_filtered_mps.extend(o.speed_filtered_mps);
-        self.filtered.extend(o.filtered);
-    }
-}
-
 fn format_name(f: InputFormat) -> &'static str {
     match f {
         InputFormat::Parquet => "parquet",
@@ -573,6 +562,54 @@ fn filtered_frame(f: FilteredColumns) -> PolarsResult<DataFrame> {
     )
 }
 
+/// `filtered.parquet` written batch by batch into a temp file, renamed into place on commit.
+struct FilteredSink {
+    tmp: PathBuf,
+    path: PathBuf,
+    writer: polars::io::parquet::write::BatchedWriter<std::fs::File>,
+}
+
+impl FilteredSink {
+    fn create(path: &Path, md: &BTreeMap<String, String>) -> anyhow::Result<Self> {
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+        }
+        let tmp = path.with_file_name(format!("filtered.parquet.{}.tmp", std::process::id()));
+        let f = std::fs::File::create(&tmp).with_context(|| format!("{}: cannot create", tmp.display()))?;
+        let kv = KeyValueMetadata::from_static(md.iter().map(|(k, v)| (k.clone(), v.clone())).collect());
+        let schema = filtered_frame(FilteredColumns::default())?.schema().as_ref().clone();
+        let writer = ParquetWriter::new(f)
+            .with_compression(ParquetCompression::Zstd(None))
+            .with_key_value_metadata(Some(kv))
+            .batched(&schema)
+            .map_err(|e| anyhow::anyhow!("{}: cannot start the Parquet writer: {e}", tmp.display()))?;
+        Ok(FilteredSink { tmp, path: path.to_path_buf(), writer })
+    }
+
+    fn write(&mut self, f: FilteredColumns) -> anyhow::Result<()> {
+        let df = filtered_frame(f)?;
+        if df.height() > 0 {
+            self.writer.write_batch(&df).map_err(|e| anyhow::anyhow!("{}: write failed: {e}", self.tmp.display()))?;
+        }
+        Ok(())
+    }
+
+    fn commit(self) -> anyhow::Result<()> {
+        let r = self.writer.finish();
+        drop(self.writer);
+        if let Err(e) = r {
+            let _ = std::fs::remove_file(&self.tmp);
+            bail!("{}: {e}", self.path.display());
+        }
+        std::fs::rename(&self.tmp, &self.path).with_context(|| format!("{}: cannot rename into place", self.path.display()))
+    }
+
+    fn abort(self) {
+        drop(self.writer);
+        let _ = std::fs::remove_file(&self.tmp);
+    }
+}
+
 /// The dµ and Σ heat maps (thesis figs. 3.3 and 3.4) over start speed (x) and end speed (y).
 pub fn heat_maps(table: &StatsTable) -> (HeatMap, HeatMap) {
     let w = table.bin_width_kmh;
@@ -638,39 +675,49 @@ pub fn run_stats(cfg: &StatsConfig) -> anyhow::Result<StatsOutcome> {
     let settings_json = serde_json::to_string(&cfg.settings)?;
     let digest = input_digest(&files.iter().map(|f| f.path.clone()).collect::<Vec<_>>());
     let pb = progress(files.len(), cfg.quiet, "stats");
-    let results: Vec<FileResult> = files
-        .par_iter()
-        .map(|f| {
-            let r = process_file(f, &cfg.settings, cfg.emit_filtered);
-            pb.inc(1);
-            r
-        })
-        .collect();
-    pb.finish_and_clear();
-
+    let out_existed = cfg.out.exists();
+    // filtered.parquet is streamed file by file (one row group per input) into a temp file, so
+    // --emit-filtered does not hold the fleet's samples in memory either.
+    let mut sink = if cfg.emit_filtered {
+        Some(FilteredSink::create(&cfg.out.join("filtered.parquet"), &metadata(&settings_json, &schemas::FILTERED, &digest))?)
+    } else {
+        None
+    };
     let mut table = StatsTable::new(&cfg.settings.chapter3.detect);
     let mut totals = Counts::default();
     let mut messages = Vec::new();
     let mut entries = Vec::new();
     let mut decel_rows = Vec::new();
-    let mut filtered = cfg.emit_filtered.then(FilteredColumns::default);
-    for r in results {
-        totals.add(&r.entry.counts);
-        if let Some(reason) = &r.entry.reason {
-            messages.push(format!("rejected: {}: {reason}", r.entry.path));
-        }
-        for w in &r.entry.warnings {
-            messages.push(format!("warning: {}: {w}", r.entry.path));
-        }
-        if r.entry.status == InputStatus::Ok {
-            table.merge(&r.table)?;
-            if let (Some(all), Some(f)) = (filtered.as_mut(), r.filtered) {
-                all.append(f);
+    // Files in groups of a few per worker: results (and filtered samples) of one group at a time.
+    let group = 2 * rayon::current_num_threads().max(1);
+    for chunk in files.chunks(group) {
+        let results: Vec<FileResult> = chunk
+            .par_iter()
+            .map(|f| {
+                let r = process_file(f, &cfg.settings, cfg.emit_filtered);
+                pb.inc(1);
+                r
+            })
+            .collect();
+        for r in results {
+            totals.add(&r.entry.counts);
+            if let Some(reason) = &r.entry.reason {
+                messages.push(format!("rejected: {}: {reason}", r.entry.path));
             }
+            for w in &r.entry.warnings {
+                messages.push(format!("warning: {}: {w}", r.entry.path));
+            }
+            if r.entry.status == InputStatus::Ok {
+                table.merge(&r.table)?;
+                if let (Some(s), Some(f)) = (sink.as_mut(), r.filtered) {
+                    s.write(f)?;
+                }
+            }
+            decel_rows.push((r.decelerations, r.entry.path.clone()));
+            entries.push(r.entry);
         }
-        decel_rows.push((r.decelerations, r.entry.path.clone()));
-        entries.push(r.entry);
     }
+    pb.finish_and_clear();
     for m in &messages {
         if !cfg.quiet || m.starts_with("rejected") {
             eprintln!("{m}");
@@ -690,6 +737,12 @@ pub fn run_stats(cfg: &StatsConfig) -> anyhow::Result<StatsOutcome> {
         outputs: Vec::new(),
     };
     if cfg.strict && rejected > 0 {
+        if let Some(s) = sink {
+            s.abort();
+        }
+        if !out_existed {
+            let _ = std::fs::remove_dir(&cfg.out);
+        }
         eprintln!("error: --strict: {rejected} input(s) rejected; nothing written");
         return Ok(StatsOutcome { exit_code: 2, manifest, table, messages });
     }
@@ -700,9 +753,8 @@ pub fn run_stats(cfg: &StatsConfig) -> anyhow::Result<StatsOutcome> {
     crate::io::write_parquet(&out.join("decelerations.parquet"), &mut df, &metadata(&settings_json, &schemas::DECELERATIONS, &digest))?;
     manifest.outputs.push("decelerations.parquet".into());
     write_stats_outputs(out, &table, &settings_json, &digest, &mut manifest.outputs)?;
-    if let Some(f) = filtered {
-        let mut df = filtered_frame(f).map_err(|e| anyhow::anyhow!("building filtered: {e}"))?;
-        crate::io::write_parquet(&out.join("filtered.parquet"), &mut df, &metadata(&settings_json, &schemas::FILTERED, &digest))?;
+    if let Some(s) = sink {
+        s.commit()?;
         manifest.outputs.push("filtered.parquet".into());
     }
     manifest.outputs.push("manifest.json".into());

@@ -195,12 +195,16 @@ fn strict_makes_a_rejection_fatal() {
     write_log(&dir.join("in/empty.parquet"), "e", "1", &[], &[]);
     let mut c = StatsConfig::new(vec![dir.join("in").display().to_string()], dir.join("out"));
     c.strict = true;
+    c.emit_filtered = true;
     let o = run_stats(&c).unwrap();
     assert_eq!(o.exit_code, 2);
     assert!(o.messages.iter().any(|m| m.contains("empty file")));
     assert!(!dir.join("out").exists(), "nothing is written under --strict");
     c.inputs = vec![dir.join("in/good.parquet").display().to_string()];
     assert_eq!(run_stats(&c).unwrap().exit_code, 0);
+    let mut names: Vec<String> = std::fs::read_dir(dir.join("out")).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    names.sort();
+    assert_eq!(names, ["deceleration_stats.parquet", "decelerations.parquet", "dmu.svg", "filtered.parquet", "manifest.json", "sigma.svg"], "exactly the outputs, no temp files");
 }
 
 #[test]
