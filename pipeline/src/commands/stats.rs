@@ -457,8 +457,13 @@ fn process_file(file: &InputFile, st: &StatsSettings, emit_filtered: bool) -> Fi
     if seg.out_of_order > 0 {
         w.push(format!("{} samples out of time order (sorted)", seg.out_of_order));
     }
-    for t in &trips_unused {
+    // Unused trips are named (up to a limit, so a file of many fragments stays readable).
+    const MAX_LISTED: usize = 20;
+    for t in trips_unused.iter().take(MAX_LISTED) {
         w.push(format!("trip {t}"));
+    }
+    if trips_unused.len() > MAX_LISTED {
+        w.push(format!("… and {} more unusable trips (counts.trips_unused)", trips_unused.len() - MAX_LISTED));
     }
     FileResult { entry, decelerations, table, filtered }
 }
