@@ -676,7 +676,14 @@ pub fn run_stats(cfg: &StatsConfig) -> anyhow::Result<StatsOutcome> {
     if !cfg.merge.is_empty() {
         return run_merge(cfg);
     }
-    let files = discover_inputs(&cfg.inputs)?;
+    let mut files = discover_inputs(&cfg.inputs)?;
+    // Never read our own outputs back (`corridor stats logs --out logs/stats`, run twice).
+    if let Ok(out) = cfg.out.canonicalize() {
+        files.retain(|f| f.path.canonicalize().map_or(true, |p| !p.starts_with(&out)));
+        if files.is_empty() {
+            bail!("no input left after excluding the output directory {}", cfg.out.display());
+        }
+    }
     let settings_json = serde_json::to_string(&cfg.settings)?;
     let digest = input_digest(&files.iter().map(|f| f.path.clone()).collect::<Vec<_>>());
     let pb = progress(files.len(), cfg.quiet, "stats");

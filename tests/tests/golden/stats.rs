@@ -199,3 +199,16 @@ fn trips_split_at_long_gaps() {
     assert_eq!(o.manifest.totals.trips, 2);
     assert_eq!(o.table.total_count(), 2);
 }
+
+/// Running twice with the output inside the input tree does not read the outputs as logs.
+#[test]
+fn outputs_inside_the_input_tree_are_not_inputs() {
+    let dir = tmp("out-inside");
+    let (ts, v) = good_trace();
+    write_log(&dir.join("logs/a.parquet"), "a", "1", &ts, &v);
+    let c = cfg(vec![dir.join("logs").display().to_string()], &dir.join("logs/stats"));
+    for _ in 0..2 {
+        let o = run_stats(&c).unwrap();
+        assert_eq!((o.exit_code, o.manifest.inputs.len()), (0, 1), "{:?}", o.messages);
+    }
+}
