@@ -69,3 +69,41 @@ pub fn read_stats(path: &Path) -> Result<StoredStats> {
 pub fn read_decel_table(path: &Path) -> Result<DecelTable> {
     Ok(read_stats(path)?.table.to_decel_table())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::BTreeMap;
+
+    #[test]
+    fn foreign_or_damaged_tables_are_refused_with_the_reason() {
+        let d = std::env::temp_dir().join(format!("corridor-stats-table-{}", std::process::id()));
+        let p = d.join("deceleration_stats.parquet");
+        let mut df = df!("bin1" => [3u32], "bin2" => [0u32]).unwrap();
+        crate::io::write_parquet(&p, &mut df, &BTreeMap::new()).unwrap();
+        let e = read_decel_table(&d).unwrap_err().to_string();
+        assert!(e.contains("not a table written by corridor stats"), "{e}");
+        let md = BTreeMap::from([(schemas::META_SETTINGS.to_string(), r#"{"chapter3":{"detect":{}}}"#.to_string())]);
+        crate::io::write_parquet(&p, &mut df, &md).unwrap();
+        let e = read_decel_table(&p).unwrap_err().to_string();
+        assert!(e.contains("missing column `count`"), "{e}");
+        let mut df = df!(
+            "bin1" => [3u32], "bin2" => [0u32], "count" => [2u64], "dmu_mps2" => [1.0f64],
+            "m2_m2ps4" => [-1.0f64], "min_rate_mps2" => [0.5f64], "max_rate_mps2" => [1.5f64]
+        )
+        .unwrap();
+        crate::io::write_parquet(&p, &mut df, &md).unwrap();
+        let e = read_decel_table(&p).unwrap_err().to_string();
+        assert!(e.contains("row 0 (bins 3, 0)"), "{e}");
+        df = df!(
+            "bin1" => [3u32], "bin2" => [0u32], "count" => [2u64], "dmu_mps2" => [1.0f64],
+            "m2_m2ps4" => [0.5f64], "min_rate_mps2" => [0.5f64], "max_rate_mps2" => [1.5f64]
+        )
+        .unwrap();
+        crate::io::write_parquet(&p, &mut df, &md).unwrap();
+        let t = read_decel_table(&p).unwrap();
+        assert_eq!((t.bin_width_kmh, t.top_kmh, t.bins.len()), (5.0, 90.0, 1));
+        assert_eq!((t.bins[0].count, t.bins[0].dmu_mps2, t.bins[0].sigma_mps2), (2, 1.0, 0.5f64.sqrt()));
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+}
