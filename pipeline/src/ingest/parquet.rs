@@ -10,10 +10,13 @@
 //!   any unit (detected from the type), or Float32/Float64 seconds (detected from the type);
 //! - vehicle: a string (or integer) column, else the hive partition `vehicle_id=…` of the
 //!   path, else the file stem;
-//! - trip: a string (or integer) column; when the file has none, a vehicle's samples are
-//!   split into trips at time gaps longer than `trip_gap_s` (default 600 s).
+//! - trip: a string (or integer) column, else the hive partition `trip_id=…`; when there is
+//!   neither, a vehicle's samples are split into trips at time gaps longer than `trip_gap_s`
+//!   (default 600 s), with trip ids `auto-<first ts_us>`.
 //!
 //! One file is read at a time, only the needed columns; memory is bounded by the largest file.
+//! The common layout — one trip per file, no null times — moves the columns into the trace
+//! without copying row by row; otherwise rows are grouped by runs of equal (vehicle, trip).
 //! Samples stay in input order inside a trace: the segment stage sorts them, drops NaN,
 //! negative and too-fast speeds and duplicated timestamps, and counts each. A null speed is
 //! handed on as NaN (so it is counted there); a row with a null time cannot be placed and is
