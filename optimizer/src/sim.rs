@@ -116,11 +116,15 @@ impl DecelRule {
 pub struct GearRule {
     /// Torque reserve required of a gear to pick it (fraction of T_max), default 0.2.
     pub torque_reserve: f64,
+    /// No upshift before this time after the last gear change, s (default 3).
+    pub min_time_in_gear_s: f64,
+    /// Acceleration the start gear must give from standstill with the reserve, m/s² (1.0).
+    pub start_accel_mps2: f64,
 }
 
 impl Default for GearRule {
     fn default() -> Self {
-        GearRule { torque_reserve: 0.2 }
+        GearRule { torque_reserve: 0.2, min_time_in_gear_s: 3.0, start_accel_mps2: 1.0 }
     }
 }
 
@@ -246,8 +250,8 @@ pub struct SimTotals {
     pub gear_change_fuel_g: f64,
     pub n_gear_changes: usize,
     pub energy_j: EnergyJ,
-    /// Largest |target − simulated| speed at a node, m/s (where the truck could not follow).
-    pub max_speed_deficit_mps: f64,
+    /// Largest speed above the target at a node, m/s (> 0 only where the brakes saturate).
+    pub max_speed_above_target_mps: f64,
     /// Steps whose operating point was outside the fuel map (a planned gear outside
     /// ω_min..ω_max); their fuel is taken at the nearest map speed.
     pub off_map_steps: usize,
@@ -412,9 +416,18 @@ struct Sim<'a> {
     omega: f64,
     /// remaining shift time, s (> 0: in a shift phase)
     shift_left_s: f64,
+    /// time since the last gear change, s
+    since_shift_s: f64,
+    /// speed at the previous node
+    v_prev: f64,
+    /// keep the current gear for this step (retry after a shift that would stall)
+    hold_gear: bool,
     deficit: f64,
     off_map_steps: usize,
 }
+
+/// Below this target speed a vehicle that rolls out before the node creeps on to it, m/s.
+const CREEP_MPS: f64 = 1.0;
 
 /// Controls and bookkeeping of one step, computed for a given mean speed.
 #[derive(Debug, Clone, Copy, Default)]
@@ -433,7 +446,6 @@ struct Step {
     w_clutch: f64,
     e_next: f64,
     v_next: f64,
-    omega_s: f64,
     fuel_gps: f64,
     omega_end: f64,
     off_map: bool,
@@ -471,6 +483,9 @@ impl<'a> Sim<'a> {
             gear: 0,
             omega,
             shift_left_s: 0.0,
+            since_shift_s: f64::INFINITY,
+            hold_gear: false,
+            v_prev: 0.0,
             deficit: 0.0,
             off_map_steps: 0,
         }
@@ -545,14 +560,16 @@ impl<'a> Sim<'a> {
             self.omega = if g == 0 { p.idle_speed_radps() } else { p.engine_speed_radps(g, self.v).max(p.min_speed_radps()) };
         }
         for k in 0..n {
+            // at standstill the clutch is open and the engine idles
+            if self.v == 0.0 && self.gear != 0 {
+                self.gear = 0;
+                self.shift_left_s = 0.0;
+                if let Some(p) = self.pt {
+                    self.set_engine_speed(p.idle_speed_radps());
+                }
+            }
             // wait at a stop
             if self.v == 0.0 && self.plan.stop_s[k] > 0.0 {
-                if self.gear != 0 {
-                    self.gear = 0;
-                    if let Some(p) = self.pt {
-                        self.set_engine_speed(p.idle_speed_radps());
-                    }
-                }
                 let dt = self.plan.stop_s[k];
                 self.idle(dt);
                 self.t += dt;
@@ -567,9 +584,21 @@ impl<'a> Sim<'a> {
             let target = self.plan.v_mps[k + 1].max(0.0);
             let (st, mode) = match self.pt {
                 None => (self.force_step(ds, grade, target), Mode::Force),
-                Some(p) => self.powertrain_step(p, k, ds, grade, target),
+                Some(p) => {
+                    let (st, mode) = self.powertrain_step(p, k, ds, grade, target);
+                    if mode == Mode::Shift && !(st.e_next > 0.0) {
+                        // rolling out during the shift would stop the truck: the clutch closes now
+                        self.shift_left_s = 0.0;
+                        self.hold_gear = true;
+                        let r = self.powertrain_step(p, k, ds, grade, target);
+                        self.hold_gear = false;
+                        r
+                    } else {
+                        (st, mode)
+                    }
+                }
             };
-            if !(st.e_next >= 0.0) {
+            if !(st.e_next >= 0.0) || (st.v_next == 0.0 && target >= CREEP_MPS) {
                 let st = Step { e_next: 0.0, ..st };
                 self.record(k, &st, mode);
                 return SimStatus::Stalled { at_s_m: self.plan.s_m[k] };
@@ -606,12 +635,14 @@ impl<'a> Sim<'a> {
             }
             self.t += dt;
             self.alt += ds * grade.atan().sin();
+            self.v_prev = self.v;
             self.v = v_next;
             self.omega = st.omega_end;
             if mode == Mode::Shift {
                 self.shift_left_s -= dt;
             }
-            self.deficit = self.deficit.max((self.v - target).abs());
+            self.since_shift_s += dt;
+            self.deficit = self.deficit.max(self.v - target);
         }
         SimStatus::Completed
     }
@@ -651,8 +682,20 @@ impl<'a> Sim<'a> {
         st.w_brake = w_brake;
         st.f_b = w_brake / ds;
         st.f_w = w_wheel / ds;
+        // Rolling out to a stop before the node: when arriving at (nearly) zero speed the driver
+        // creeps the last bit; the missing energy is booked as traction so the state stays exact.
+        let e_zero = e_of_v(0.0);
+        if e_next < e_zero && target < CREEP_MPS {
+            st.w_fw += e_zero - e_next;
+            st.f_w = (st.w_fw - st.w_gb - st.w_ax - st.w_clutch) / ds;
+            e_next = e_zero;
+        }
         st.e_next = e_next;
-        st.v_next = if e_next > 0.0 { v_of_e(e_next) } else { 0.0 };
+        st.v_next = if e_next > e_zero { v_of_e(e_next) } else { 0.0 };
+        if w_brake > 0.0 && e_next <= e_target {
+            // braked exactly to the target
+            st.v_next = target;
+        }
         st
     }
 
@@ -683,55 +726,98 @@ impl<'a> Sim<'a> {
     /// Chooses the gear for a step by the documented rule.
     fn choose_gear(&self, p: &Powertrain, ds: f64, grade: f64, target: f64) -> usize {
         let v = self.v;
+        let r_w = p.wheel_radius_m();
+        let (w_air, w_roll, w_grade) = self.env_work(ds, grade, v);
+        // still launching (clutch slipping in the start gear): keep it
+        if self.gear >= 1 && p.engine_speed_radps(self.gear, v) < p.min_speed_radps() && target > v {
+            return self.gear;
+        }
         if v < Self::launch_speed(p) {
-            return if target > v { 1 } else { 0 };
+            if target <= v {
+                return 0;
+            }
+            // start gear: the highest gear that gives the start acceleration with the reserve
+            // at ω_min (VECTO's StartAcc / StartTqReserve idea)
+            let need = (w_air + w_roll + w_grade) / ds + self.m_eff() * self.rule.start_accel_mps2;
+            let w = p.min_speed_radps();
+            return (1..=p.n_gears())
+                .rev()
+                .find(|&g| p.wheel_torque_nm(g, w, (1.0 - self.rule.torque_reserve) * p.max_flywheel_torque_nm(w)) / r_w >= need)
+                .unwrap_or(1);
         }
-        let v_s = 0.5 * (v + target);
-        let (w_air, w_roll, w_grade) = self.env_work(ds, grade, v_s);
-        // wheel torque for the target, ignoring the c_m difference between gears
-        let need_e = 0.5 * self.m_eff() * (target * target - v * v) + w_air + w_roll + w_grade;
-        let t_w = need_e / ds * p.wheel_radius_m();
-        let delivers = |g: usize, reserve: f64| {
-            let w = p.engine_speed_radps(g, v_s);
-            let t = p.flywheel_torque_for_wheel_nm(g, w, t_w);
-            t <= (1.0 - reserve) * p.max_flywheel_torque_nm(w)
+        // wheel torque to hold the current speed, and to reach the target (ignoring the c_m
+        // difference between gears)
+        let t_hold = (w_air + w_roll + w_grade) / ds * r_w;
+        let t_w = (0.5 * self.m_eff() * (target * target - v * v) + w_air + w_roll + w_grade) / ds * r_w;
+        let delivers = |g: usize, t_w: f64, reserve: f64| {
+            let w = p.engine_speed_radps(g, v);
+            p.flywheel_torque_for_wheel_nm(g, w, t_w) <= (1.0 - reserve) * p.max_flywheel_torque_nm(w)
         };
-        let feasible: Vec<usize> = (1..=p.n_gears()).filter(|&g| p.gear_feasible(g, v) && p.gear_feasible(g, v_s)).collect();
+        // speed after a shift of τ_g rolling against the road loads: a new gear must still be
+        // feasible then (or below its range, where the clutch slips)
+        let decel = (w_air + w_roll + w_grade) / ds / self.m_eff();
+        let v_after = (v - decel * p.shift_time_s()).max(0.0);
+        let feasible: Vec<usize> = (1..=p.n_gears())
+            .filter(|&g| {
+                p.gear_feasible(g, v)
+                    && p.engine_speed_radps(g, v + (v - self.v_prev).max(0.0)) <= p.max_speed_radps()
+                    && (g == self.gear || p.engine_speed_radps(g, v_after) <= p.max_speed_radps())
+                    && (g == self.gear || g == 1 || p.engine_speed_radps(g, v_after) >= p.min_speed_radps())
+            })
+            .collect();
         if feasible.is_empty() {
-            return if self.gear >= 1 && self.gear <= p.n_gears() { self.gear } else { 1 };
+            if v_after < Self::launch_speed(p) * 1.5 {
+                return 1;
+            }
+            // faster than the top gear allows (or a gap between gears): the top gear
+            return p.n_gears();
         }
-        let r = self.rule.torque_reserve;
-        let best_up = feasible.iter().rev().copied().find(|&g| delivers(g, r));
-        let cur_ok = self.gear >= 1 && feasible.contains(&self.gear) && delivers(self.gear, 0.0);
-        if cur_ok {
-            return match best_up {
-                Some(g) if g > self.gear => g,
-                _ => self.gear,
-            };
+        let res = self.rule.torque_reserve;
+        let cur = self.gear;
+        if cur >= 1 && feasible.contains(&cur) && delivers(cur, t_w, 0.0) {
+            // upshift only after the minimum time in gear, to a gear that holds the current speed
+            // and reaches the target with the torque reserve
+            if self.since_shift_s >= self.rule.min_time_in_gear_s
+                && let Some(g) = feasible.iter().rev().copied().find(|&g| g > cur && delivers(g, t_w.max(t_hold), res))
+            {
+                return g;
+            }
+            return cur;
         }
-        if let Some(g) = best_up {
+        if let Some(g) = feasible.iter().rev().copied().find(|&g| delivers(g, t_w.max(t_hold), res)) {
             return g;
         }
-        if let Some(g) = feasible.iter().rev().copied().find(|&g| delivers(g, 0.0)) {
+        if let Some(g) = feasible.iter().rev().copied().find(|&g| delivers(g, t_w, 0.0)) {
             return g;
         }
-        // full power: the gear with the largest wheel force
+        // full power: keep the gear while it holds the speed, upshift (after the minimum time in
+        // gear) to the highest gear that gives at least 98 % of its wheel force (in the
+        // power-limited range every gear gives about P/v); when the gear cannot hold the speed,
+        // the highest gear within 5 % of the largest wheel force
         let force = |g: usize| {
-            let w = p.engine_speed_radps(g, v_s);
+            let w = p.engine_speed_radps(g, v);
             p.wheel_torque_nm(g, w, p.max_flywheel_torque_nm(w))
         };
-        let mut best = feasible[0];
-        for &g in &feasible {
-            if force(g) > force(best) * (1.0 + 1e-9) || (g == self.gear && force(g) >= force(best) * 0.98) {
-                best = g;
+        if cur >= 1 && feasible.contains(&cur) && delivers(cur, t_hold, 0.0) {
+            if self.since_shift_s >= self.rule.min_time_in_gear_s
+                && let Some(g) = feasible.iter().rev().copied().find(|&g| g > cur && force(g) >= 0.98 * force(cur))
+            {
+                return g;
             }
+            return cur;
         }
-        best
+        let f_best = feasible.iter().map(|&g| force(g)).fold(f64::MIN, f64::max);
+        let near: Vec<usize> = feasible.iter().copied().filter(|&g| force(g) >= 0.95 * f_best).collect();
+        *near.last().unwrap_or(&feasible[0])
     }
 
     fn powertrain_step(&mut self, p: &'a Powertrain, k: usize, ds: f64, grade: f64, target: f64) -> (Step, Mode) {
+        // a shift phase ends early if the vehicle rolls out below gear 1's launch speed
+        if self.shift_left_s > 0.0 && self.v < Self::launch_speed(p) {
+            self.shift_left_s = 0.0;
+        }
         let planned = self.plan.gear.as_ref().map(|g| g[k]);
-        let want = if self.shift_left_s > 0.0 {
+        let want = if self.shift_left_s > 0.0 || self.hold_gear {
             self.gear
         } else {
             planned.unwrap_or_else(|| self.choose_gear(p, ds, grade, target))
@@ -742,6 +828,7 @@ impl<'a> Sim<'a> {
             let from_launch = self.gear == 1 && want == 1;
             if !from_launch {
                 self.n_shifts += 1;
+                self.since_shift_s = 0.0;
                 let omega_new = if want == 0 {
                     p.idle_speed_radps()
                 } else if p.engine_speed_radps(want, self.v) < p.min_speed_radps() {
@@ -810,7 +897,6 @@ impl<'a> Sim<'a> {
                         w_clutch: (w_engine - w_drive).max(0.0),
                         w_gb: t_gb * dtheta,
                         w_ax: t_ax * ds * p.final_drive / p.wheel_radius_m(),
-                        omega_s: w_e,
                         omega_end: w_e,
                         fuel_gps: fuel_at(p, w_e, t_fw).0,
                         ..Step::default()
@@ -843,7 +929,6 @@ impl<'a> Sim<'a> {
                         w_fw: t_fw * dtheta,
                         w_gb: t_gb * dtheta,
                         w_ax: t_ax * ds * p.final_drive / p.wheel_radius_m(),
-                        omega_s: w,
                         fuel_gps: fuel,
                         off_map: off,
                         ..Step::default()
@@ -880,7 +965,7 @@ impl<'a> Sim<'a> {
                 gear_change_fuel_g: self.gc_fuel_g,
                 n_gear_changes: self.n_shifts,
                 energy_j: e,
-                max_speed_deficit_mps: self.deficit,
+                max_speed_above_target_mps: self.deficit,
                 off_map_steps: self.off_map_steps,
             },
             trajectory: self.traj,

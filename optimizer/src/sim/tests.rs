@@ -30,8 +30,8 @@ fn energy_balance_closes_on_every_vecto_cycle_for_every_preset() {
             let t = &r.totals;
             let e = &t.energy_j;
             eprintln!(
-                "{cycle:>17} {preset:>19}: {:?} {:.0} m {:.0} s fuel {:.0} g {:.2} l/100km shifts {} deficit {:.2} m/s rel.res {:.1e}",
-                r.status, t.distance_m, t.time_s, t.fuel_g, t.fuel_l_per_100km, t.n_gear_changes, t.max_speed_deficit_mps,
+                "{cycle:>17} {preset:>19}: {:?} {:.0} m {:.0} s fuel {:.0} g {:.2} l/100km shifts {} above target {:.2} m/s rel.res {:.1e}",
+                r.status, t.distance_m, t.time_s, t.fuel_g, t.fuel_l_per_100km, t.n_gear_changes, t.max_speed_above_target_mps,
                 e.relative_residual()
             );
             assert_eq!(r.status, SimStatus::Completed, "{cycle} {preset}");
@@ -167,12 +167,21 @@ fn reference_driver_follows_the_cycle() {
     for k in 0..tr.v_mps.len() {
         assert!(tr.v_mps[k] <= tr.v_target_mps[k] + 1e-6, "at {}: {} > {}", tr.s_m[k], tr.v_mps[k], tr.v_target_mps[k]);
     }
-    let close = tr.v_mps.iter().zip(&tr.v_target_mps).filter(|(a, b)| (*a - *b).abs() < 0.3).count();
-    assert!(close as f64 > 0.8 * tr.v_mps.len() as f64, "{close} of {}", tr.v_mps.len());
+    // "full power to the target": below the target in gear, the engine gives full torque
+    let p = v.powertrain.as_ref().unwrap();
+    let mut below = 0;
+    for k in 0..tr.v_mps.len() - 1 {
+        if tr.mode[k] == Mode::Gear && tr.v_mps[k + 1] < tr.v_target_mps[k + 1] - 1e-6 {
+            let w = p.engine_speed_radps(tr.gear[k] as usize, 0.5 * (tr.v_mps[k] + tr.v_mps[k + 1]));
+            // (the step's speed-dependent terms come from 3 fixed-point passes: 1 % slack)
+            assert!(tr.t_fw_nm[k] >= 0.99 * p.max_flywheel_torque_nm(w), "at {}: {} < {}", tr.s_m[k], tr.t_fw_nm[k], p.max_flywheel_torque_nm(w));
+            below += 1;
+        }
+    }
+    assert!(below > 100);
     // the time includes every stop
     assert!(r.totals.time_s > total_stop + c.s_m.last().unwrap() / (c.v_ref_mps.iter().cloned().fold(0.0, f64::max)));
     // gears: engine speed within the limits whenever a gear is engaged with the clutch closed
-    let p = v.powertrain.as_ref().unwrap();
     for k in 0..tr.v_mps.len() {
         if tr.mode[k] == Mode::Gear {
             assert!(tr.engine_speed_radps[k] >= p.min_speed_radps() * 0.95 && tr.engine_speed_radps[k] <= p.max_speed_radps() * 1.05);
@@ -202,4 +211,28 @@ fn bad_plans_are_rejected() {
     assert!(simulate(&v, &plan, &SimSettings::default()).is_err());
     let s = SimSettings { ds_m: 0.0, ..Default::default() };
     assert!(s.validate().is_err());
+}
+
+/// Prints a trajectory window: `SIM_DUMP=cycle,preset,from_m,to_m cargo test -p corridor-optimizer dump -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn dump() {
+    let spec = std::env::var("SIM_DUMP").unwrap_or("UrbanDelivery,thesis-ch5,0,100".into());
+    let f: Vec<&str> = spec.split(',').collect();
+    let settings = SimSettings::default();
+    let plan = reference_plan(&vdri(f[0]), &settings).unwrap();
+    let v = Vehicle::load(f[1]).unwrap();
+    let r = simulate(&v, &plan, &settings).unwrap();
+    let (a, b): (f64, f64) = (f[2].parse().unwrap(), f[3].parse().unwrap());
+    let tr = &r.trajectory;
+    for k in 0..tr.s_m.len() {
+        if tr.s_m[k] >= a && tr.s_m[k] <= b {
+            println!(
+                "{:7.0} t {:7.1} v {:6.2} tgt {:6.2} gr {:+.4} g {:2} {:?} w {:6.1} T {:8.1} F {:8.0} Fb {:7.0} fuel {:.2}",
+                tr.s_m[k], tr.t_s[k], tr.v_mps[k], tr.v_target_mps[k], tr.grade[k], tr.gear[k], tr.mode[k],
+                tr.engine_speed_radps[k], tr.t_fw_nm[k], tr.f_traction_n[k], tr.f_brake_n[k], tr.fuel_g[k]
+            );
+        }
+    }
+    println!("{:?}", r.status);
 }

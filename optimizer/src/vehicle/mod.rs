@@ -275,7 +275,10 @@ struct PresetSpec {
     description: Option<String>,
     #[serde(default)]
     force: Option<ForceModel>,
+    /// Consumed before deserialising (see `vecto_defaults`); kept so `deny_unknown_fields`
+    /// accepts the table.
     #[serde(default)]
+    #[allow(dead_code)]
     vecto: Option<VectoSpec>,
     #[serde(default)]
     chassis: Option<ChassisSpec>,
