@@ -872,7 +872,7 @@ impl<'a> Sim<'a> {
             st = match mode {
                 Mode::Neutral => {
                     let w = p.idle_speed_radps();
-                    let s = Step { mode_gear: 0, omega_s: w, omega_end: w, fuel_gps: p.idle_fuel_rate_gps(), ..Step::default() };
+                    let s = Step { mode_gear: 0, omega_end: w, fuel_gps: p.idle_fuel_rate_gps(), ..Step::default() };
                     self.finish_step(s, e_now, ds, grade, v_s, target, p.max_brake_force_n(), |v| 0.5 * m_eff * v * v + 0.5 * ie * w * w, |e| {
                         (2.0 * (e - 0.5 * ie * w * w).max(0.0) / m_eff).sqrt()
                     })
