@@ -138,14 +138,11 @@ pub struct SimSettings {
     pub decel: DecelRule,
     /// Gear rule.
     pub gears: GearRule,
-    /// Target speed between two stops that have no positive reference speed between them,
-    /// km/h (default 10).
-    pub stop_gap_speed_kmh: f64,
 }
 
 impl Default for SimSettings {
     fn default() -> Self {
-        SimSettings { ds_m: 1.0, decel: DecelRule::default(), gears: GearRule::default(), stop_gap_speed_kmh: 10.0 }
+        SimSettings { ds_m: 1.0, decel: DecelRule::default(), gears: GearRule::default() }
     }
 }
 
@@ -161,9 +158,6 @@ impl SimSettings {
         };
         if !(r.is_finite() && r > 0.0) {
             return Err(crate::Error::invalid("decel", format!("rate must be > 0, got {r}")));
-        }
-        if !(self.stop_gap_speed_kmh.is_finite() && self.stop_gap_speed_kmh > 0.0) {
-            return Err(crate::Error::invalid("stop_gap_speed_kmh", "must be > 0"));
         }
         if !(0.0..1.0).contains(&self.gears.torque_reserve) {
             return Err(crate::Error::invalid("gears.torque_reserve", "must be in [0, 1)"));
@@ -305,7 +299,9 @@ pub struct SimResult {
 /// uniform grid of `settings.ds_m`, stops pinned to 0 with their stop times, and a
 /// constant-deceleration envelope ahead of every drop and stop (see the module docs).
 ///
-/// The cycle's entry i holds from `s_m[i]` to `s_m[i+1]`; the last entry marks the end.
+/// Row semantics are those of [`ReferenceCycle`]: row i holds from `s_m[i]` to `s_m[i+1]`; a
+/// row with zero speed is a stop at its point (snapped to the nearest grid node, stop times of
+/// rows that snap together added), after which the next positive target speed holds.
 pub fn reference_plan(cycle: &ReferenceCycle, settings: &SimSettings) -> crate::Result<SpeedPlan> {
     settings.validate()?;
     let n = cycle.s_m.len();
@@ -320,26 +316,10 @@ pub fn reference_plan(cycle: &ReferenceCycle, settings: &SimSettings) -> crate::
     let steps = (len / settings.ds_m).round().max(1.0) as usize;
     let ds = len / steps as f64;
     let s: Vec<f64> = (0..=steps).map(|k| s0 + ds * k as f64).collect();
-    // Speed that holds on segment i. Zero-speed entries are stop points, not segments: after a
-    // stop the target is the next positive speed ahead; if another stop with a stop time comes
-    // first (refuse collection: stops 20-40 m apart), the stop-gap speed.
-    let gap = crate::kmh_to_mps(settings.stop_gap_speed_kmh);
-    let seg_speed: Vec<f64> = (0..n)
-        .map(|i| {
-            if cycle.v_ref_mps[i] > 0.0 {
-                return cycle.v_ref_mps[i];
-            }
-            for j in i + 1..n {
-                if cycle.v_ref_mps[j] > 0.0 {
-                    return cycle.v_ref_mps[j];
-                }
-                if cycle.stop_s[j] > 0.0 || j == n - 1 {
-                    return gap;
-                }
-            }
-            gap
-        })
-        .collect();
+    // Speed that holds on segment i (the `cycle` row semantics): a zero-speed row is a stop at
+    // its point, after which the next positive target speed of the cycle holds.
+    let seg_speed: Vec<f64> =
+        (0..n).map(|i| cycle.v_ref_mps[i..].iter().copied().find(|&v| v > 0.0).unwrap_or(0.0)).collect();
     // segment of the cycle that holds at position x (x in [s_i, s_i+1))
     let seg = |x: f64| cycle.s_m.partition_point(|&si| si <= x).saturating_sub(1).min(n - 2);
     let mut v: Vec<f64> = vec![0.0; steps + 1];
@@ -355,7 +335,7 @@ pub fn reference_plan(cycle: &ReferenceCycle, settings: &SimSettings) -> crate::
         }
     }
     for i in 0..n {
-        if cycle.stop_s[i] > 0.0 {
+        if cycle.v_ref_mps[i] == 0.0 {
             let k = (((cycle.s_m[i] - s0) / ds).round() as usize).min(steps);
             v[k] = 0.0;
             stop[k] += cycle.stop_s[i];

@@ -90,9 +90,32 @@ pub const FLEET_LOG: Table = Table {
     ],
 };
 
+/// Forward-simulation trajectory of `corridor simulate` (`trajectory.parquet`): one row per
+/// distance node; controls are those of the step that starts at the node.
+pub const SIM_TRAJECTORY: Table = Table {
+    name: "sim_trajectory",
+    version: 1,
+    doc: "Forward simulation (`corridor simulate`): state per distance node, controls of the step from it.",
+    columns: &[
+        col("s_m", Float64, "m", "Distance from the start."),
+        col("t_s", Float64, "s", "Time from the start (stop times included)."),
+        col("v_mps", Float64, "m/s", "Simulated speed."),
+        col("v_target_mps", Float64, "m/s", "Reference driver's target speed (cycle speed with deceleration envelopes, 0 at stops)."),
+        col("grade", Float64, "-", "Road grade of the step, rise over run."),
+        col("alt_m", Float64, "m", "Altitude relative to the start."),
+        col("gear", UInt32, "", "Gear of the step (0 = neutral)."),
+        col("mode", Utf8, "", "neutral | gear | launch (clutch slipping) | shift (τ_g, no fuel) | force (chapter 4 model)."),
+        col("engine_speed_rpm", Float64, "1/min", "Engine speed at the node."),
+        col("t_fw_nm", Float64, "N·m", "Flywheel torque of the step (force-only vehicles: tractive force in N)."),
+        col("f_traction_n", Float64, "N", "Driveline force at the wheels (negative: engine braking)."),
+        col("f_brake_n", Float64, "N", "Service brake force (magnitude)."),
+        col("fuel_g", Float64, "g", "Cumulative fuel at the node."),
+    ],
+};
+
 /// Every table in the project, in flow order (for TABLES.md).
 pub fn all_tables() -> Vec<&'static Table> {
-    vec![&FLEET_LOG]
+    vec![&FLEET_LOG, &SIM_TRAJECTORY]
 }
 
 /// Renders TABLES.md.

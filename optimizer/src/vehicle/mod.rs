@@ -32,8 +32,22 @@
 //! range-specific data, so every preset has two planes: `direct` for the gear with ratio 1.0
 //! (the gear that bypasses the countershaft) and `indirect` for every other gear, in both ranges
 //! (the four thesis planes collapse to two). The fitted coefficients and residuals are in
-//! [`Powertrain::planes`] and printed by [`Powertrain::fit_report`]; `thesis-ch5` fits
-//! (checked by a test): indirect rms < 1 N·m, direct rms < 1 N·m.
+//! [`Powertrain::planes`] and printed by [`Powertrain::fit_report`] (a test bounds every rms
+//! residual by 10 % of the map's mean loss). Fits of the VECTO generic data (rms / max residual):
+//!
+//! | data | fit | rms | max |
+//! |---|---|---|---|
+//! | 40 t engine drag (.vfld, 10 pts) | T_d = 63.86 + 1.0744 ω | 15.6 N·m | 22.1 N·m |
+//! | 40 t Indirect_Gear.vtlm (192) | 0.04832 ω + 0.01811 abs(T) + 6.534 | 2.16 N·m | 6.80 N·m |
+//! | 40 t Direct_Gear.vtlm (192) | 0.04832 ω + 0.00471 abs(T) + 5.278 | 0.36 N·m | 1.16 N·m |
+//! | 40 t Axle.vtlm (492) | 0.015 abs(T) + 40.0 | 0 | 0 |
+//! | 12 t engine drag (19 pts) | T_d = 14.39 + 0.4766 ω | 1.82 N·m | 3.70 N·m |
+//! | 12 t Indirect_Gear.vtlm (130) | 0.01943 ω + 0.01722 abs(T) + 3.077 | 1.33 N·m | 3.63 N·m |
+//! | 12 t Direct_Gear.vtlm (117) | 0.01891 ω + 0.00462 abs(T) + 2.107 | 0.19 N·m | 0.42 N·m |
+//! | 12 t Axle.vtlm (153) | 0.015 abs(T) + 40.0 | 0 | 0 |
+//!
+//! (ω in rad/s; the straight drag line of 5.6 is the largest approximation: the 40 t drag curve
+//! is convex, −149 N·m at 560 rpm to −320 N·m at 2100 rpm.)
 //!
 //! # Presets (TOML in `sample-data/vehicles/`, compiled in with their data files)
 //!

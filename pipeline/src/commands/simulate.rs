@@ -39,9 +39,6 @@ pub struct Args {
     /// Deceleration rate of the reference driver ahead of speed drops and stops, m/s².
     #[arg(long, default_value_t = 0.5)]
     pub decel_mps2: f64,
-    /// Target speed between consecutive stops without a reference speed between them, km/h.
-    #[arg(long, default_value_t = 10.0)]
-    pub stop_gap_speed_kmh: f64,
 }
 
 /// `summary.json`.
@@ -110,7 +107,6 @@ pub fn simulate(args: &Args) -> anyhow::Result<(Summary, DataFrame)> {
     let settings = SimSettings {
         ds_m: args.ds_m,
         decel: DecelRule::Constant { rate_mps2: args.decel_mps2 },
-        stop_gap_speed_kmh: args.stop_gap_speed_kmh,
         ..Default::default()
     };
     let plan = sim::reference_plan(&cycle, &settings)?;
