@@ -52,12 +52,25 @@
 //! less than the fuel-cut engine drag it brakes. Stops: the vehicle brakes to 0 at the stop
 //! and waits the stop time idling in neutral.
 //!
-//! Gear rule (when the plan gives no gear): neutral at standstill; gear 1 with a slipping
-//! clutch below the speed where gear 1 reaches ω_min; otherwise the highest feasible gear
-//! (5.12) that delivers the step's wheel torque with a torque reserve (default 20 %, as
-//! VECTO's `TqReserve`); if none can, the feasible gear with the largest wheel force. The
-//! current gear is kept while it is feasible and delivers the torque unless a higher gear
-//! also does with the reserve. Decelerating below the gear-1 speed: neutral.
+//! Gear rule ([`GearRule`], when the plan gives no gear):
+//! - standstill: neutral, clutch open, engine idling;
+//! - start: the highest gear that gives `start_accel_mps2` (1.0) at ω_min with the torque
+//!   reserve; the clutch slips (engine at ω_min, loss booked as `clutch`) until the gear
+//!   reaches ω_min;
+//! - moving: candidates are the gears feasible at the current speed (5.12), not above ω_max at
+//!   the speed extrapolated by the last step's gain and, for a change, still within ω_min..ω_max
+//!   after τ_g of rolling against the road loads. The current gear is kept while it delivers
+//!   the step's wheel torque; after `min_time_in_gear_s` (3 s) it is upshifted to the highest
+//!   gear that holds the current speed and reaches the target with the torque reserve
+//!   (`torque_reserve`, 20 %, VECTO's TqReserve). Otherwise the highest gear that delivers with
+//!   the reserve, or without it; else full power: keep the gear while it holds the speed and
+//!   upshift when a higher gear gives ≥ 98 % of its wheel force (in the power-limited range all
+//!   gears give about P/v), or take the highest gear within 5 % of the largest wheel force;
+//! - decelerating below gear 1's ω_min speed: neutral.
+//!
+//! A shift that would roll the truck to a stop (steep climb) ends early: the clutch closes and
+//! the step is driven in the new gear. A vehicle that rolls out before a node while arriving at
+//! a stop (target < 1 m/s) creeps on to it; the missing energy is booked as traction.
 
 use crate::cycle::ReferenceCycle;
 use crate::stats::DecelTable;

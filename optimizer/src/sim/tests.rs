@@ -1,20 +1,9 @@
 use super::*;
 use crate::vehicle::Vehicle;
 
-/// Minimal `.vdri` reader for these tests (the product parser lives in `cycle`).
 fn vdri(name: &str) -> ReferenceCycle {
     let path = format!("{}/../sample-data/cycles/vecto/{name}.vdri", env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(&path).unwrap();
-    let mut c = ReferenceCycle { name: name.into(), ..Default::default() };
-    for line in text.trim_start_matches('\u{feff}').lines().skip(1) {
-        let f: Vec<f64> = line.split(',').map(|x| x.trim().parse().unwrap()).collect();
-        c.s_m.push(f[0]);
-        c.v_ref_mps.push(f[1] / 3.6);
-        c.grade.push(f[2] / 100.0);
-        c.stop_s.push(f[3]);
-    }
-    c.alt_m = vec![0.0; c.s_m.len()];
-    c
+    ReferenceCycle::from_vdri_file(std::path::Path::new(&path)).unwrap()
 }
 
 const CYCLES: &[&str] = &["UrbanDelivery", "LongHaul", "RegionalDelivery", "MunicipalUtility", "Construction"];
@@ -235,4 +224,48 @@ fn dump() {
         }
     }
     println!("{:?}", r.status);
+}
+
+/// Writes the golden `summary.csv` files of `tests/tests/golden/simulate.rs` from the simulator
+/// directly (same numbers and format as `corridor simulate`'s summary.json, 6 significant
+/// digits): `GOLDEN_BLESS=1 cargo test -p corridor-optimizer bless_simulate_goldens -- --ignored`.
+#[test]
+#[ignore]
+fn bless_simulate_goldens() {
+    fn round6(x: f64) -> String {
+        if x == 0.0 || !x.is_finite() {
+            return format!("{x}");
+        }
+        let digits = 6 - 1 - x.abs().log10().floor() as i32;
+        if digits > 0 { format!("{:.*}", digits as usize, x) } else { format!("{:.0}", (x / 10f64.powi(-digits)).round() * 10f64.powi(-digits)) }
+    }
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let settings = SimSettings::default();
+    for preset in crate::vehicle::PRESETS {
+        for cycle in ["UrbanDelivery", "LongHaul"] {
+            let plan = reference_plan(&vdri(cycle), &settings).unwrap();
+            let r = simulate(&Vehicle::load(preset).unwrap(), &plan, &settings).unwrap();
+            let t = &r.totals;
+            let e = &t.energy_j;
+            let mut csv = String::from("key,value\n");
+            for (k, v) in [("distance_m", t.distance_m), ("time_s", t.time_s), ("fuel_g", t.fuel_g), ("fuel_l_per_100km", t.fuel_l_per_100km), ("n_gear_changes", t.n_gear_changes as f64)] {
+                csv += &format!("{k},{}\n", round6(v));
+            }
+            let mut en = [
+                ("traction", e.traction), ("air", e.air), ("rolling", e.rolling), ("grade", e.grade), ("braking", e.braking),
+                ("engine_drag", e.engine_drag), ("gearbox", e.gearbox), ("axle", e.axle), ("idle", e.idle),
+                ("gear_change", e.gear_change), ("clutch", e.clutch), ("kinetic", e.kinetic), ("fuel", e.fuel), ("combustion", e.combustion),
+            ];
+            en.sort_by(|a, b| a.0.cmp(b.0));
+            for (k, v) in en {
+                csv += &format!("energy_j.{k},{}\n", round6(v));
+            }
+            println!("{preset} {cycle}: {:.2} l/100km, {:.0} s, {} shifts", t.fuel_l_per_100km, t.time_s, t.n_gear_changes);
+            if std::env::var_os("GOLDEN_BLESS").is_some() {
+                let dir = root.join(format!("tests/cases/simulate-{preset}-{cycle}/expected"));
+                std::fs::create_dir_all(&dir).unwrap();
+                std::fs::write(dir.join("summary.csv"), csv).unwrap();
+            }
+        }
+    }
 }

@@ -15,7 +15,7 @@ use corridor_optimizer::vehicle::Vehicle;
 use polars::prelude::*;
 use serde::Serialize;
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Arguments.
 #[derive(Debug, clap::Args)]
@@ -61,42 +61,9 @@ pub struct Summary {
     pub settings: SimSettings,
 }
 
-/// Reads a reference cycle. VECTO `.vdri`: `<s>,<v>,<grad>,<stop>`, byte-order mark allowed;
-/// entry i holds from its s to the next.
-pub fn read_vdri(path: &Path) -> anyhow::Result<ReferenceCycle> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let name = path.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
-    let mut c = ReferenceCycle { name, ..Default::default() };
-    for (i, line) in text.trim_start_matches('\u{feff}').lines().enumerate() {
-        let line = line.trim();
-        if i == 0 || line.is_empty() || line.starts_with('#') {
-            continue;
-        }
-        let f: Vec<&str> = line.split(',').map(str::trim).collect();
-        if f.len() < 3 {
-            bail!("{}: line {}: expected <s>,<v>,<grad>[,<stop>]", path.display(), i + 1);
-        }
-        let num = |x: &str| x.parse::<f64>().with_context(|| format!("{}: line {}: not a number `{x}`", path.display(), i + 1));
-        c.s_m.push(num(f[0])?);
-        c.v_ref_mps.push(num(f[1])? / 3.6);
-        c.grade.push(num(f[2])? / 100.0);
-        c.stop_s.push(if f.len() > 3 && !f[3].is_empty() { num(f[3])? } else { 0.0 });
-    }
-    if c.s_m.len() < 2 {
-        bail!("{}: fewer than two cycle rows", path.display());
-    }
-    let mut alt = 0.0;
-    c.alt_m.push(0.0);
-    for i in 1..c.s_m.len() {
-        alt += (c.s_m[i] - c.s_m[i - 1]) * c.grade[i - 1].atan().sin();
-        c.alt_m.push(alt);
-    }
-    Ok(c)
-}
-
 /// Runs the simulation and returns the summary and the trajectory table.
 pub fn simulate(args: &Args) -> anyhow::Result<(Summary, DataFrame)> {
-    let cycle = read_vdri(&args.cycle)?;
+    let cycle = ReferenceCycle::from_vdri_file(&args.cycle)?;
     let mut vehicle = Vehicle::load(&args.vehicle).with_context(|| format!("loading vehicle `{}`", args.vehicle))?;
     if let Some(m) = args.mass_kg {
         if !(m.is_finite() && m > 0.0) {
