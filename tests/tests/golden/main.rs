@@ -6,3 +6,5 @@ mod fixtures;
 mod merge_prop;
 mod stats;
 mod util;
+
+mod simulate;
