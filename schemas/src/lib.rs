@@ -177,11 +177,16 @@ pub const MANIFEST_INPUT: Table = Table {
         col("counts.decelerations_kept", UInt64, "-", "Decelerations in the statistics."),
         col("counts.decelerations_discarded", UInt64, "-", "Map reason → count: same_bin, adjacent_bin, zero_duration."),
         col("counts.detail", Utf8, "", "Per-stage counts (segment, filter, detect) as written by the chapter 3 stages."),
+    ],
+};
+
 /// Forward-simulation trajectory of `corridor simulate` (`trajectory.parquet`): one row per
 /// distance node; controls are those of the step that starts at the node.
 pub const SIM_TRAJECTORY: Table = Table {
     name: "sim_trajectory",
+    version: 1,
     doc: "Forward simulation (`corridor simulate`): state per distance node, controls of the step from it.",
+    columns: &[
         col("s_m", Float64, "m", "Distance from the start."),
         col("t_s", Float64, "s", "Time from the start (stop times included)."),
         col("v_mps", Float64, "m/s", "Simulated speed."),
