@@ -54,7 +54,8 @@ pub struct Summary {
     pub fuel_l_per_100km: f64,
     pub gear_change_fuel_g: f64,
     pub n_gear_changes: usize,
-    pub max_speed_deficit_mps: f64,
+    pub max_speed_above_target_mps: f64,
+    pub off_map_steps: usize,
     /// J; losses positive; `grade` and `kinetic` are signed changes of potential and kinetic
     /// energy; `fuel` is the chemical energy of the fuel; `balance_residual` = traction − rest.
     pub energy_j: BTreeMap<String, f64>,
@@ -115,7 +116,8 @@ pub fn simulate(args: &Args) -> anyhow::Result<(Summary, DataFrame)> {
         fuel_l_per_100km: t.fuel_l_per_100km,
         gear_change_fuel_g: t.gear_change_fuel_g,
         n_gear_changes: t.n_gear_changes,
-        max_speed_deficit_mps: t.max_speed_deficit_mps,
+        max_speed_above_target_mps: t.max_speed_above_target_mps,
+        off_map_steps: t.off_map_steps,
         energy_j: energy,
         settings: settings.clone(),
     };
