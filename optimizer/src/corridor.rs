@@ -109,6 +109,45 @@ impl Corridor {
     pub fn n_sections(&self) -> u32 {
         self.section.last().map_or(0, |s| s + 1)
     }
+
+    /// Checks a corridor handed to an optimiser: equal lengths, at least two points, a uniform
+    /// strictly increasing grid (to 1e-6 of the step), finite values, 0 ≤ v_lo ≤ v_hi (to 1e-9
+    /// m/s), non-decreasing sections. Errors name the first bad point.
+    pub fn validate(&self) -> Result<()> {
+        let n = self.len();
+        let what = "corridor";
+        let lens = [self.v_ref_mps.len(), self.v_lo_mps.len(), self.v_hi_mps.len(), self.grade.len(), self.alt_m.len(), self.section.len()];
+        if lens.iter().any(|&l| l != n) {
+            return Err(Error::invalid(what, format!("column lengths differ: s_m {n}, others {lens:?}")));
+        }
+        if n < 2 {
+            return Err(Error::invalid(what, format!("{n} points; at least two are needed")));
+        }
+        let ds = self.ds_m();
+        if !(ds.is_finite() && ds > 0.0) {
+            return Err(Error::invalid(what, format!("grid step {ds} m")));
+        }
+        for k in 0..n {
+            let at = || format!("point {k} (s = {} m)", self.s_m[k]);
+            if (self.s_m[k] - self.s_m[0] - k as f64 * ds).abs() > 1e-6 * ds {
+                return Err(Error::invalid(what, format!("{}: not on the uniform grid of {ds} m", at())));
+            }
+            let vals = [self.v_ref_mps[k], self.v_lo_mps[k], self.v_hi_mps[k], self.grade[k], self.alt_m[k]];
+            if vals.iter().any(|v| !v.is_finite()) {
+                return Err(Error::invalid(what, format!("{}: non-finite value", at())));
+            }
+            if self.v_lo_mps[k] < 0.0 || self.v_lo_mps[k] > self.v_hi_mps[k] + 1e-9 {
+                return Err(Error::invalid(
+                    what,
+                    format!("{}: v_lo = {} m/s, v_hi = {} m/s", at(), self.v_lo_mps[k], self.v_hi_mps[k]),
+                ));
+            }
+            if k > 0 && self.section[k] < self.section[k - 1] {
+                return Err(Error::invalid(what, format!("{}: section index decreases", at())));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Settings of the corridor builder; defaults are the chapter 4 setting (v∆, nΣ) = (4 km/h, 1)
@@ -941,6 +980,7 @@ mod tests {
                 }
             }
             prop_assert!(b.issues.is_empty(), "{:?}", b.issues);
+            prop_assert!(cor.validate().is_ok(), "{:?}", cor.validate());
             prop_assert_eq!(b.fallbacks.len(), b.drops.iter().filter(|d| d.rates.source != RateSource::Table).count());
         }
     }

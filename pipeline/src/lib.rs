@@ -18,6 +18,8 @@
 
 pub mod cli;
 pub mod commands;
+pub mod corridor;
+pub mod cycle;
 pub mod ingest;
 pub mod error;
 pub mod io;

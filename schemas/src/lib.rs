@@ -90,9 +90,39 @@ pub const FLEET_LOG: Table = Table {
     ],
 };
 
+/// Reference cycle (input or output of `corridor corridor`): rows as in VECTO `.vdri`.
+pub const REFERENCE_CYCLE: Table = Table {
+    name: "reference_cycle",
+    version: 1,
+    doc: "Reference cycle v_r(s) (thesis 3.2). Row i holds from s_m[i] to the next row; a row with v_ref_mps = 0 is a stop at that point (the truck then drives on at the next positive target speed). Sparse rows (VECTO style) or a uniform grid.",
+    columns: &[
+        col("s_m", Float64, "m", "Distance from the start, strictly increasing."),
+        col("v_ref_mps", Float64, "m/s", "Target speed; 0 at a stop."),
+        col("grade", Float64, "-", "Road grade tan α (rise over run), holds to the next row."),
+        col("alt_m", Float64, "m", "Altitude; null or NaN everywhere: integrated from the grade."),
+        col("stop_s", Float64, "s", "Standing time at a stop (0 elsewhere)."),
+    ],
+};
+
+/// Driving corridor (output of `corridor corridor`, input of the optimisers).
+pub const CORRIDOR: Table = Table {
+    name: "corridor",
+    version: 1,
+    doc: "Driving corridor v_lo(s) ≤ v ≤ v_hi(s) on a uniform distance grid (thesis 3.3.1, eq. 3.3).",
+    columns: &[
+        col("s_m", Float64, "m", "Distance from the start, uniform grid."),
+        col("v_ref_mps", Float64, "m/s", "Reference speed v_r(s); 0 at stops."),
+        col("v_lo_mps", Float64, "m/s", "Lower bound v_lo(s)."),
+        col("v_hi_mps", Float64, "m/s", "Upper bound v_hi(s)."),
+        col("grade", Float64, "-", "Road grade tan α over [s, s + ds)."),
+        col("alt_m", Float64, "m", "Altitude."),
+        col("section", UInt32, "", "Stop-to-stop section index (a stop ends its section)."),
+    ],
+};
+
 /// Every table in the project, in flow order (for TABLES.md).
 pub fn all_tables() -> Vec<&'static Table> {
-    vec![&FLEET_LOG]
+    vec![&FLEET_LOG, &REFERENCE_CYCLE, &CORRIDOR]
 }
 
 /// Renders TABLES.md.

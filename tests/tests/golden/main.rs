@@ -1,1 +1,1 @@
-#[test] fn placeholder() {}
+mod corridor;

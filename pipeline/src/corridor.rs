@@ -1,0 +1,288 @@
+//! Stage `corridor` on disk: the `corridor` table ([`corridor_schemas::CORRIDOR`]) written from
+//! and read back into [`corridor_optimizer::corridor::Corridor`], the figure of the corridor
+//! against distance (thesis figure 3.5: reference, corridor, altitude), a plain-text account
+//! of the statistics fallbacks and corridor issues, and a reader of the
+//! `deceleration_stats` table into a [`DecelTable`].
+//!
+//! Flow: reference cycle + `deceleration_stats` + vehicle ─► `build_corridor`
+//! (thesis 3.3.1, see `corridor_optimizer::corridor`) ─► `corridor.parquet`, `corridor.svg`.
+
+use crate::cycle::{f64_column, f64_column_required, table_metadata};
+use crate::plot::{Figure, Panel, Series};
+use crate::{Error, Result};
+use corridor_optimizer::corridor::{Corridor, CorridorBuild, RateSource};
+use corridor_optimizer::mps_to_kmh;
+use corridor_optimizer::stats::{DecelBin, DecelTable};
+use corridor_schemas::CORRIDOR;
+use polars::prelude::*;
+use std::path::Path;
+
+/// The `corridor` table of a corridor.
+pub fn corridor_frame(c: &Corridor) -> Result<DataFrame> {
+    let f = |name: &str, v: &Vec<f64>| Column::new(name.into(), v.as_slice());
+    let cols = vec![
+        f("s_m", &c.s_m),
+        f("v_ref_mps", &c.v_ref_mps),
+        f("v_lo_mps", &c.v_lo_mps),
+        f("v_hi_mps", &c.v_hi_mps),
+        f("grade", &c.grade),
+        f("alt_m", &c.alt_m),
+        Column::new("section".into(), c.section.as_slice()),
+    ];
+    debug_assert_eq!(cols.iter().map(|c| c.name().as_str()).collect::<Vec<_>>(), CORRIDOR.names());
+    DataFrame::new_infer_height(cols).map_err(|e| Error::Other(format!("corridor frame: {e}")))
+}
+
+/// Writes `corridor.parquet` (atomic) with the settings JSON in the metadata.
+pub fn write_corridor(path: &Path, c: &Corridor, settings_json: String) -> Result<()> {
+    let mut df = corridor_frame(c)?;
+    crate::io::write_parquet(path, &mut df, &table_metadata(&CORRIDOR, settings_json))
+}
+
+/// Reads a `corridor` table (for the optimisers).
+pub fn read_corridor(path: &Path) -> Result<Corridor> {
+    let df = crate::io::read_parquet(path)?;
+    let g = |name: &str| f64_column_required(&df, name, path);
+    let section = f64_column_required(&df, "section", path)?.into_iter().map(|x| x as u32).collect();
+    let c = Corridor {
+        s_m: g("s_m")?,
+        v_ref_mps: g("v_ref_mps")?,
+        v_lo_mps: g("v_lo_mps")?,
+        v_hi_mps: g("v_hi_mps")?,
+        grade: g("grade")?,
+        alt_m: g("alt_m")?,
+        section,
+    };
+    if c.len() < 2 || c.s_m.windows(2).any(|w| w[1] <= w[0]) {
+        return Err(Error::Rejected { path: path.into(), reason: "s_m must have at least two strictly increasing values".into() });
+    }
+    Ok(c)
+}
+
+/// Reads a `deceleration_stats` table (columns `bin1`, `bin2`, `count`, `dmu_mps2`,
+/// `sigma_mps2`; null Σ becomes NaN). The bin width and top speed come from the settings JSON
+/// in the file metadata (`bin_width_kmh`, `top_kmh`, at any depth) and default to the thesis
+/// 5 and 90 km/h.
+///
+/// A `.csv` file with the header `bin1,bin2,count,dmu_mps2,sigma_mps2` (lines starting with `#`
+/// are comments; bins of 5 km/h up to 90 km/h) is read too, for hand-made tables and fixtures.
+pub fn read_decel_stats(path: &Path) -> Result<DecelTable> {
+    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")) {
+        return read_decel_stats_csv(path);
+    }
+    let df = crate::io::read_parquet(path)?;
+    let bin1 = f64_column_required(&df, "bin1", path)?;
+    let bin2 = f64_column_required(&df, "bin2", path)?;
+    let count = f64_column_required(&df, "count", path)?;
+    let dmu = f64_column(&df, "dmu_mps2", path)?;
+    let sigma = f64_column(&df, "sigma_mps2", path)?;
+    let bins = (0..df.height())
+        .map(|i| DecelBin {
+            bin1: bin1[i] as u32,
+            bin2: bin2[i] as u32,
+            count: count[i] as u64,
+            dmu_mps2: dmu[i].unwrap_or(f64::NAN),
+            sigma_mps2: sigma[i].unwrap_or(f64::NAN),
+        })
+        .collect();
+    let md = crate::io::read_parquet_metadata(path)?;
+    let settings: Option<serde_json::Value> =
+        md.get(corridor_schemas::META_SETTINGS).and_then(|s| serde_json::from_str(s).ok());
+    let find = |key: &str| settings.as_ref().and_then(|v| find_number(v, key));
+    Ok(DecelTable { bin_width_kmh: find("bin_width_kmh").unwrap_or(5.0), top_kmh: find("top_kmh").unwrap_or(90.0), bins })
+}
+
+fn read_decel_stats_csv(path: &Path) -> Result<DecelTable> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let bad = |line: usize, why: String| Error::Rejected { path: path.into(), reason: format!("line {line}: {why}") };
+    let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l.trim())).filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
+    let (hl, header) = lines.next().ok_or_else(|| bad(1, "empty file".into()))?;
+    if header.replace(' ', "") != "bin1,bin2,count,dmu_mps2,sigma_mps2" {
+        return Err(bad(hl, format!("header `{header}`, expected `bin1,bin2,count,dmu_mps2,sigma_mps2`")));
+    }
+    let mut bins = Vec::new();
+    for (line, l) in lines {
+        let f: Vec<&str> = l.split(',').map(str::trim).collect();
+        if f.len() != 5 {
+            return Err(bad(line, format!("{} fields, expected 5", f.len())));
+        }
+        let int = |i: usize| f[i].parse::<u64>().map_err(|_| bad(line, format!("`{}` is not a whole number", f[i])));
+        let num = |i: usize| f[i].parse::<f64>().map_err(|_| bad(line, format!("`{}` is not a number", f[i])));
+        bins.push(DecelBin { bin1: int(0)? as u32, bin2: int(1)? as u32, count: int(2)?, dmu_mps2: num(3)?, sigma_mps2: num(4)? });
+    }
+    Ok(DecelTable { bin_width_kmh: 5.0, top_kmh: 90.0, bins })
+}
+
+/// The first number under `key` anywhere in a JSON value (depth first).
+fn find_number(v: &serde_json::Value, key: &str) -> Option<f64> {
+    match v {
+        serde_json::Value::Object(m) => {
+            m.get(key).and_then(serde_json::Value::as_f64).or_else(|| m.values().find_map(|x| find_number(x, key)))
+        }
+        serde_json::Value::Array(a) => a.iter().find_map(|x| find_number(x, key)),
+        _ => None,
+    }
+}
+
+/// Keeps the points of a polyline that a plot needs: the ends and every point whose removal
+/// would move the line by more than `tol_y` at that x (greedy, in order). A 1 m corridor of a
+/// 28 km cycle has 28 000 points, mostly on straight lines.
+pub fn simplify(x: &[f64], y: &[f64], tol_y: f64) -> (Vec<f64>, Vec<f64>) {
+    let n = x.len().min(y.len());
+    if n <= 2 {
+        return (x[..n].to_vec(), y[..n].to_vec());
+    }
+    let (mut ox, mut oy) = (vec![x[0]], vec![y[0]]);
+    let mut anchor = 0usize;
+    for k in 1..n - 1 {
+        // can the segment anchor → k+1 stand in for every point anchor+1 ..= k ?
+        let (x0, y0, x1, y1) = (x[anchor], y[anchor], x[k + 1], y[k + 1]);
+        let ok = (anchor + 1..=k).all(|j| {
+            let t = (x[j] - x0) / (x1 - x0);
+            (y0 + t * (y1 - y0) - y[j]).abs() <= tol_y
+        });
+        if !ok {
+            ox.push(x[k]);
+            oy.push(y[k]);
+            anchor = k;
+        }
+    }
+    ox.push(x[n - 1]);
+    oy.push(y[n - 1]);
+    (ox, oy)
+}
+
+/// Figure 3.5: reference speed (solid) and corridor (dashed) in km/h over distance in km, and
+/// the altitude below.
+pub fn corridor_figure(title: &str, c: &Corridor) -> Figure {
+    let x_km: Vec<f64> = c.s_m.iter().map(|s| s / 1000.0).collect();
+    let kmh = |v: &[f64]| v.iter().map(|&x| mps_to_kmh(x)).collect::<Vec<_>>();
+    let line = |label: &str, y: Vec<f64>, color: &str, tol: f64| {
+        let (xs, ys) = simplify(&x_km, &y, tol);
+        Series::new(label, xs, ys, color)
+    };
+    let speed = Panel {
+        y_label: "speed [km/h]".into(),
+        series: vec![
+            line("reference", kmh(&c.v_ref_mps), "#222", 1e-6),
+            line("upper bound", kmh(&c.v_hi_mps), "#c0392b", 0.05).dashed(),
+            line("lower bound", kmh(&c.v_lo_mps), "#2471a3", 0.05).dashed(),
+        ],
+        ..Default::default()
+    };
+    let alt = Panel {
+        y_label: "altitude [m]".into(),
+        series: vec![line("altitude", c.alt_m.clone(), "#5d6d7e", 0.05)],
+        ..Default::default()
+    };
+    Figure { title: title.into(), x_label: "distance [km]".into(), panels: vec![speed, alt], width: 1100.0, panel_height: 260.0 }
+}
+
+/// Human-readable account of a build: drops, fallbacks (each), issues (each).
+pub fn describe_build(b: &CorridorBuild) -> Vec<String> {
+    let c = &b.corridor;
+    let mut out = vec![format!(
+        "corridor: {} points, ds = {} m, {:.3} km, {} sections, {} drops ({} stops), {} fallbacks, {} issues",
+        c.len(),
+        c.ds_m(),
+        (c.s_m[c.len() - 1] - c.s_m[0]) / 1000.0,
+        c.n_sections(),
+        b.drops.len(),
+        b.drops.iter().filter(|d| d.stop).count(),
+        b.fallbacks.len(),
+        b.issues.len()
+    )];
+    for f in &b.fallbacks {
+        let used = match &f.used {
+            RateSource::Table => "the pair itself".to_string(),
+            RateSource::Nearest { bin1, bin2, bin_distance } => {
+                format!("nearest pair ({bin1}, {bin2}) at bin distance {bin_distance}")
+            }
+            RateSource::Default => "the configured default".to_string(),
+        };
+        out.push(format!(
+            "fallback at s = {:.0} m: drop {:.1} → {:.1} km/h, bins ({}, {}) {:?}; used {used}: dµ = {:.3} m/s², Σ = {:.3} m/s²",
+            f.s_m,
+            mps_to_kmh(f.v1_mps),
+            mps_to_kmh(f.v2_mps),
+            f.bin1,
+            f.bin2,
+            f.reason,
+            f.dmu_mps2,
+            f.sigma_mps2
+        ));
+    }
+    for i in &b.issues {
+        out.push(format!(
+            "issue {:?} from s = {:.0} m to {:.0} m (worst at {:.0} m, {:.2} km/h short): {}",
+            i.kind,
+            i.s_from_m,
+            i.s_to_m,
+            i.worst_s_m,
+            mps_to_kmh(i.worst_shortfall_mps),
+            i.detail
+        ));
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_stats_fixture_reads() {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/cases/corridor-fixture/deceleration_stats.csv");
+        let t = read_decel_stats(&p).unwrap();
+        assert_eq!(t.bins.len(), 132);
+        assert_eq!(t.get(2, 0).unwrap().count, 26);
+        assert!(t.get(7, 3).unwrap().sigma_mps2.is_nan());
+        assert!(t.get(10, 5).is_none());
+    }
+
+    #[test]
+    fn simplify_keeps_corners_and_drops_collinear_points() {
+        let x: Vec<f64> = (0..=100).map(f64::from).collect();
+        let y: Vec<f64> = x.iter().map(|&v| if v < 50.0 { v } else { 100.0 - v }).collect();
+        let (sx, sy) = simplify(&x, &y, 1e-9);
+        assert_eq!(sx, vec![0.0, 50.0, 100.0]);
+        assert_eq!(sy, vec![0.0, 50.0, 0.0]);
+        // a step keeps both sides of the step
+        let y: Vec<f64> = x.iter().map(|&v| if v < 30.0 { 1.0 } else { 2.0 }).collect();
+        let (sx, _) = simplify(&x, &y, 1e-9);
+        assert_eq!(sx, vec![0.0, 29.0, 30.0, 100.0]);
+    }
+
+    #[test]
+    fn corridor_table_roundtrip_and_stats_reader() {
+        let c = Corridor {
+            s_m: vec![0.0, 1.0, 2.0],
+            v_ref_mps: vec![0.0, 5.0, 0.0],
+            v_lo_mps: vec![0.0, 1.0, 0.0],
+            v_hi_mps: vec![0.0, 6.0, 0.0],
+            grade: vec![0.0, 0.01, 0.0],
+            alt_m: vec![0.0, 0.0, 0.01],
+            section: vec![0, 0, 0],
+        };
+        let dir = std::env::temp_dir().join(format!("corridor-cor-{}", std::process::id()));
+        let path = dir.join("corridor.parquet");
+        write_corridor(&path, &c, "{}".into()).unwrap();
+        assert_eq!(read_corridor(&path).unwrap(), c);
+        let df = crate::io::read_parquet(&path).unwrap();
+        assert_eq!(df.get_column_names().iter().map(|c| c.as_str()).collect::<Vec<_>>(), CORRIDOR.names());
+
+        let p = dir.join("deceleration_stats.parquet");
+        let mut df = df!(
+            "bin1" => [10u32, 12], "bin2" => [0u32, 4], "count" => [30u64, 1],
+            "dmu_mps2" => [Some(0.6), Some(0.4)], "sigma_mps2" => [Some(0.2), None]
+        )
+        .unwrap();
+        let md = table_metadata(&CORRIDOR, r#"{"aggregate":{"bin_width_kmh":10.0,"top_kmh":100.0}}"#.into());
+        crate::io::write_parquet(&p, &mut df, &md).unwrap();
+        let t = read_decel_stats(&p).unwrap();
+        assert_eq!((t.bin_width_kmh, t.top_kmh), (10.0, 100.0));
+        assert_eq!(t.get(10, 0).unwrap().count, 30);
+        assert!(t.get(12, 4).unwrap().sigma_mps2.is_nan());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
