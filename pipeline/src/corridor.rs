@@ -7,7 +7,7 @@
 //! Flow: reference cycle + `deceleration_stats` + vehicle ─► `build_corridor`
 //! (thesis 3.3.1, see `corridor_optimizer::corridor`) ─► `corridor.parquet`, `corridor.svg`.
 
-use crate::cycle::{f64_column, f64_column_required, table_metadata};
+use crate::cycle::{f64_column_required, table_metadata};
 use crate::plot::{Figure, Panel, Series};
 use crate::{Error, Result};
 use corridor_optimizer::corridor::{Corridor, CorridorBuild, RateSource};
@@ -59,37 +59,15 @@ pub fn read_corridor(path: &Path) -> Result<Corridor> {
     Ok(c)
 }
 
-/// Reads a `deceleration_stats` table (columns `bin1`, `bin2`, `count`, `dmu_mps2`,
-/// `sigma_mps2`; null Σ becomes NaN). The bin width and top speed come from the settings JSON
-/// in the file metadata (`bin_width_kmh`, `top_kmh`, at any depth) and default to the thesis
-/// 5 and 90 km/h.
-///
-/// A `.csv` file with the header `bin1,bin2,count,dmu_mps2,sigma_mps2` (lines starting with `#`
-/// are comments; bins of 5 km/h up to 90 km/h) is read too, for hand-made tables and fixtures.
+/// Reads deceleration statistics: a `deceleration_stats.parquet` written by `corridor stats`
+/// (through [`crate::stats_table::read_decel_table`], binning from its metadata), or a `.csv`
+/// file with the header `bin1,bin2,count,dmu_mps2,sigma_mps2` (lines starting with `#` are
+/// comments; bins of 5 km/h up to 90 km/h) for hand-made tables and fixtures.
 pub fn read_decel_stats(path: &Path) -> Result<DecelTable> {
     if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")) {
         return read_decel_stats_csv(path);
     }
-    let df = crate::io::read_parquet(path)?;
-    let bin1 = f64_column_required(&df, "bin1", path)?;
-    let bin2 = f64_column_required(&df, "bin2", path)?;
-    let count = f64_column_required(&df, "count", path)?;
-    let dmu = f64_column(&df, "dmu_mps2", path)?;
-    let sigma = f64_column(&df, "sigma_mps2", path)?;
-    let bins = (0..df.height())
-        .map(|i| DecelBin {
-            bin1: bin1[i] as u32,
-            bin2: bin2[i] as u32,
-            count: count[i] as u64,
-            dmu_mps2: dmu[i].unwrap_or(f64::NAN),
-            sigma_mps2: sigma[i].unwrap_or(f64::NAN),
-        })
-        .collect();
-    let md = crate::io::read_parquet_metadata(path)?;
-    let settings: Option<serde_json::Value> =
-        md.get(corridor_schemas::META_SETTINGS).and_then(|s| serde_json::from_str(s).ok());
-    let find = |key: &str| settings.as_ref().and_then(|v| find_number(v, key));
-    Ok(DecelTable { bin_width_kmh: find("bin_width_kmh").unwrap_or(5.0), top_kmh: find("top_kmh").unwrap_or(90.0), bins })
+    crate::stats_table::read_decel_table(path)
 }
 
 fn read_decel_stats_csv(path: &Path) -> Result<DecelTable> {
@@ -111,17 +89,6 @@ fn read_decel_stats_csv(path: &Path) -> Result<DecelTable> {
         bins.push(DecelBin { bin1: int(0)? as u32, bin2: int(1)? as u32, count: int(2)?, dmu_mps2: num(3)?, sigma_mps2: num(4)? });
     }
     Ok(DecelTable { bin_width_kmh: 5.0, top_kmh: 90.0, bins })
-}
-
-/// The first number under `key` anywhere in a JSON value (depth first).
-fn find_number(v: &serde_json::Value, key: &str) -> Option<f64> {
-    match v {
-        serde_json::Value::Object(m) => {
-            m.get(key).and_then(serde_json::Value::as_f64).or_else(|| m.values().find_map(|x| find_number(x, key)))
-        }
-        serde_json::Value::Array(a) => a.iter().find_map(|x| find_number(x, key)),
-        _ => None,
-    }
 }
 
 /// Keeps the points of a polyline that a plot needs: the ends and every point whose removal
@@ -271,18 +238,6 @@ mod tests {
         let df = crate::io::read_parquet(&path).unwrap();
         assert_eq!(df.get_column_names().iter().map(|c| c.as_str()).collect::<Vec<_>>(), CORRIDOR.names());
 
-        let p = dir.join("deceleration_stats.parquet");
-        let mut df = df!(
-            "bin1" => [10u32, 12], "bin2" => [0u32, 4], "count" => [30u64, 1],
-            "dmu_mps2" => [Some(0.6), Some(0.4)], "sigma_mps2" => [Some(0.2), None]
-        )
-        .unwrap();
-        let md = table_metadata(&CORRIDOR, r#"{"aggregate":{"bin_width_kmh":10.0,"top_kmh":100.0}}"#.into());
-        crate::io::write_parquet(&p, &mut df, &md).unwrap();
-        let t = read_decel_stats(&p).unwrap();
-        assert_eq!((t.bin_width_kmh, t.top_kmh), (10.0, 100.0));
-        assert_eq!(t.get(10, 0).unwrap().count, 30);
-        assert!(t.get(12, 4).unwrap().sigma_mps2.is_nan());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -2,6 +2,10 @@
 //! thesis settings (v∆, nΣ) = (4 km/h, 1) and (1 km/h, 0.5) (sections 4.5.1–4.5.2), chapter 4
 //! truck (Table 4.1), full power after rises, stops at 0, 1 m grid.
 //!
+//! The statistics are `sample-data/stats/deceleration_stats.parquet` (from `corridor stats` on
+//! the sample-data fleet logs); a third case uses the synthetic fixture
+//! `tests/cases/corridor-fixture/deceleration_stats.csv` to pin the fallbacks.
+//!
 //! Each case `tests/cases/corridor-urban-*/` holds `case.toml` (cycle, stats, settings) and
 //! `expected/`: `corridor.csv` (every 10th grid point, speeds in km/h to 1e-3), `drops.csv`
 //! (every drop: position, speeds, bins, rates, where the rates came from), `fallbacks.csv` and
@@ -171,4 +175,11 @@ fn corridor_urban_dv4_n1() {
 #[test]
 fn corridor_urban_dv1_n05() {
     run_case("corridor-urban-dv1-n0.5");
+}
+
+/// The synthetic fixture table misses some pairs and has one with a single sample, so this case
+/// pins the fallback rules (nearest pair, then default) and their report.
+#[test]
+fn corridor_urban_fixture_dv4_n1() {
+    run_case("corridor-urban-fixture-dv4-n1");
 }
