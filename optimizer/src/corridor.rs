@@ -611,6 +611,46 @@ fn merge_issues(
     out
 }
 
+/// For a lower-bound stretch: drives the truck at full power from v_lo at the start of the
+/// stretch and records how far below v_lo it falls at most (the worst shortfall, m/s, and
+/// where) and where it is back on v_lo, so the issue says how much the corridor asks too much,
+/// not only the per-step deficit.
+fn full_power_deficit(c: &Corridor, force: &ForceModel, issue: &mut CorridorIssue) {
+    let ds = c.ds_m();
+    let k0 = ((issue.s_from_m - c.s_m[0]) / ds).round() as usize;
+    let k_end = ((issue.s_to_m - c.s_m[0]) / ds).round() as usize;
+    let mut v = c.v_lo_mps[k0];
+    let (mut worst, mut worst_k, mut back) = (0.0f64, k0, None);
+    for k in k0..c.len() - 1 {
+        v = accelerate_step(force, v, c.grade[k], 1.0, ds).min(c.v_hi_mps[k + 1]);
+        let deficit = c.v_lo_mps[k + 1] - v;
+        if deficit > worst {
+            worst = deficit;
+            worst_k = k + 1;
+        }
+        if k + 1 >= k_end && deficit <= 0.0 {
+            back = Some(c.s_m[k + 1]);
+            break;
+        }
+        v = v.max(0.0);
+    }
+    if worst > issue.worst_shortfall_mps {
+        issue.worst_shortfall_mps = worst;
+        issue.worst_s_m = c.s_m[worst_k];
+    }
+    issue.detail = format!(
+        "{}; at full power from v_lo at {} m the truck falls up to {:.2} km/h below v_lo (at {} m){}",
+        issue.detail,
+        issue.s_from_m,
+        mps_to_kmh(worst),
+        c.s_m[worst_k],
+        match back {
+            Some(s) => format!(" and is back on it at {s} m"),
+            None => " and does not get back on it".to_string(),
+        }
+    );
+}
+
 /// The checks of the module docs on a finished corridor; `stall_steps` are (k, shortfall) of
 /// acceleration steps that did not gain speed.
 pub fn check_corridor(
@@ -670,7 +710,11 @@ pub fn check_corridor(
             )));
         }
     }
-    issues.extend(merge_issues(IssueKind::LowerNotFollowable, &c.s_m, lower, 0));
+    let mut lower = merge_issues(IssueKind::LowerNotFollowable, &c.s_m, lower, 0);
+    for issue in &mut lower {
+        full_power_deficit(c, force, issue);
+    }
+    issues.extend(lower);
     issues.extend(merge_issues(IssueKind::UpperNotFollowable, &c.s_m, upper, 0));
     let stalls = stall_steps
         .iter()
@@ -906,6 +950,17 @@ mod tests {
         assert_eq!(low.len(), 1, "{:?}", b.issues);
         assert_eq!((low[0].s_from_m, low[0].s_to_m), (2000.0, 3000.0));
         assert!(low[0].detail.contains("6.00 %"), "{}", low[0].detail);
+        // the worst shortfall is the full-power speed loss over the whole climb, far more than
+        // one step's deficit: at full power the truck ends the climb well below 76 km/h
+        let f = ForceModel::default();
+        let mut v = kmh(76.0);
+        for _ in 0..1000 {
+            v = accelerate_step(&f, v, 0.06, 1.0, 1.0);
+        }
+        assert!((low[0].worst_shortfall_mps - (kmh(76.0) - v)).abs() < 1e-9, "{:?} vs {}", low[0], kmh(76.0) - v);
+        assert_eq!(low[0].worst_s_m, 3000.0);
+        assert!(kmh(76.0) - v > kmh(10.0), "a 6 % climb at 250 kW costs more than 10 km/h");
+        assert!(low[0].detail.contains("back on it"), "{}", low[0].detail);
         // 60 % power cannot pull away on a 12 % grade
         let c = cycle("0,0,12,1\n1,30,12,0\n500,0,0,1\n");
         let st = CorridorSettings { accel_power_fraction: 0.6, stop_speed_kmh: 10.0, ..Default::default() };
