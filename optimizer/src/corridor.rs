@@ -177,6 +177,11 @@ pub struct CorridorSettings {
     pub min_count: u64,
     /// Largest bin distance |Δbin1| + |Δbin2| searched for a fallback pair.
     pub max_fallback_bin_distance: u32,
+    /// Lower the lower bound where the truck cannot follow it (a climb it cannot hold at
+    /// v_r − v∆) to what full tractive power reaches from the bound, and report each such stretch
+    /// as a [`IssueKind::LowerRepaired`] issue instead of [`IssueKind::LowerNotFollowable`].
+    /// Off by default (the thesis corridor, unfollowable stretches reported).
+    pub repair_lower_bound: bool,
 }
 
 impl Default for CorridorSettings {
@@ -192,6 +197,7 @@ impl Default for CorridorSettings {
             min_rate_mps2: 0.05,
             min_count: 2,
             max_fallback_bin_distance: 4,
+            repair_lower_bound: false,
         }
     }
 }
@@ -333,6 +339,9 @@ pub enum IssueKind {
     UpperNotFollowable,
     /// The acceleration after a rise at the configured power fraction stalls on the gradient.
     AccelerationStalls,
+    /// The lower bound was lowered to the full-power envelope (`repair_lower_bound`); the
+    /// shortfall is how much it was lowered. Informational: the corridor is followable there.
+    LowerRepaired,
 }
 
 /// A stretch [s_from_m, s_to_m] of consecutive grid steps with the same problem.
@@ -367,9 +376,10 @@ pub struct CorridorBuild {
 }
 
 impl CorridorBuild {
-    /// True when there are no issues.
+    /// True when no issue makes the corridor inconsistent or unfollowable (repairs of the lower
+    /// bound are informational).
     pub fn is_feasible(&self) -> bool {
-        self.issues.is_empty()
+        self.issues.iter().all(|i| i.kind == IssueKind::LowerRepaired)
     }
 }
 
@@ -564,6 +574,23 @@ pub fn build_corridor(
         }
     }
 
+    // optional repair: the lower bound never asks more than full power delivers
+    let mut repairs = Vec::new();
+    if settings.repair_lower_bound {
+        for k in 0..n - 1 {
+            let reach = accelerate_step(force, lo[k], cyc.grade[k], 1.0, ds);
+            if !stop[k + 1] && lo[k + 1] > reach {
+                repairs.push((k, k + 1, lo[k + 1] - reach, format!(
+                    "v_lo lowered from {:.2} to {:.2} km/h (full power on grade {:.2} %)",
+                    mps_to_kmh(lo[k + 1]),
+                    mps_to_kmh(reach),
+                    100.0 * cyc.grade[k]
+                )));
+                lo[k + 1] = reach;
+            }
+        }
+    }
+
     let corridor = Corridor {
         s_m: cyc.s_m.clone(),
         v_ref_mps: cyc.v_ref_mps.clone(),
@@ -573,7 +600,8 @@ pub fn build_corridor(
         alt_m: cyc.alt_m.clone(),
         section,
     };
-    let issues = check_corridor(&corridor, force, &stall_steps, settings);
+    let mut issues = check_corridor(&corridor, force, &stall_steps, settings);
+    issues.extend(merge_issues(IssueKind::LowerRepaired, &corridor.s_m, repairs, 0));
     Ok(CorridorBuild { corridor, drops, fallbacks, issues, settings: settings.clone() })
 }
 
@@ -961,11 +989,56 @@ mod tests {
         assert_eq!(low[0].worst_s_m, 3000.0);
         assert!(kmh(76.0) - v > kmh(10.0), "a 6 % climb at 250 kW costs more than 10 km/h");
         assert!(low[0].detail.contains("back on it"), "{}", low[0].detail);
+        // with the repair the lower bound is the full-power envelope over the climb
+        let st = CorridorSettings { repair_lower_bound: true, ..Default::default() };
+        let r = build_corridor(&c, &table(&[]), &f, &st).unwrap();
+        assert!(r.is_feasible(), "{:?}", r.issues);
+        let rep: Vec<_> = r.issues.iter().filter(|i| i.kind == IssueKind::LowerRepaired).collect();
+        assert_eq!(rep.len(), 1, "{:?}", r.issues);
+        assert_eq!(rep[0].s_from_m, 2000.0);
+        assert!((r.corridor.v_lo_mps[3000] - v).abs() < 1e-9);
+        assert!((rep[0].worst_shortfall_mps - low[0].worst_shortfall_mps).abs() < 1e-9);
+        assert!(r.corridor.v_lo_mps.iter().zip(&b.corridor.v_lo_mps).all(|(a, o)| a <= o));
         // 60 % power cannot pull away on a 12 % grade
         let c = cycle("0,0,12,1\n1,30,12,0\n500,0,0,1\n");
         let st = CorridorSettings { accel_power_fraction: 0.6, stop_speed_kmh: 10.0, ..Default::default() };
         let b = build_corridor(&c, &table(&[]), &ForceModel::default(), &st).unwrap();
         assert!(b.issues.iter().any(|i| i.kind == IssueKind::AccelerationStalls), "{:?}", b.issues);
+    }
+
+    /// Every VECTO cycle in sample-data, with the chapter 4 and chapter 5 settings and a uniform
+    /// table: a valid corridor (v_lo ≤ v_hi, stops pinned), and with the repair no stretch the
+    /// truck cannot follow except next to a reported stall.
+    #[test]
+    fn every_vecto_cycle_gives_a_valid_corridor() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../sample-data/cycles/vecto");
+        let mut pairs = Vec::new();
+        for b1 in 2..18u32 {
+            for b2 in 0..b1 - 1 {
+                pairs.push((b1, b2, 20u64, 0.5, 0.15));
+            }
+        }
+        let t = table(&pairs);
+        for name in ["UrbanDelivery", "LongHaul", "RegionalDelivery", "MunicipalUtility", "Construction"] {
+            let c = ReferenceCycle::from_vdri_file(&dir.join(format!("{name}.vdri"))).unwrap();
+            for st in [CorridorSettings::chapter4(4.0, 1.0).unwrap(), CorridorSettings::chapter5(1.0, 0.1).unwrap()] {
+                let st = CorridorSettings { repair_lower_bound: true, ..st };
+                let b = build_corridor(&c, &t, &ForceModel::default(), &st).unwrap();
+                b.corridor.validate().unwrap_or_else(|e| panic!("{name}: {e}"));
+                assert_eq!(b.corridor.n_sections() as usize, c.resample(st.ds_m).unwrap().n_stops() - 1, "{name}");
+                let stalls: Vec<_> = b.issues.iter().filter(|i| i.kind == IssueKind::AccelerationStalls).collect();
+                for i in &b.issues {
+                    match i.kind {
+                        IssueKind::LowerRepaired | IssueKind::AccelerationStalls => {}
+                        IssueKind::LowerNotFollowable => assert!(
+                            stalls.iter().any(|s| i.s_from_m >= s.s_from_m - st.ds_m && i.s_to_m <= s.s_to_m + 50.0 * st.ds_m),
+                            "{name}: {i:?}"
+                        ),
+                        _ => panic!("{name}: {i:?}"),
+                    }
+                }
+            }
+        }
     }
 
     fn arb_cycle() -> impl Strategy<Value = String> {

@@ -41,6 +41,10 @@ pub struct Args {
     /// Grid step of the corridor, m [default: 1, exact for VECTO cycles; chapter 5 DP uses 10].
     #[arg(long, value_name = "M")]
     pub ds: Option<f64>,
+    /// Lower v_lo to what full power reaches where the truck cannot follow it (climbs), and
+    /// report each repaired stretch [default: off, unfollowable stretches are only reported].
+    #[arg(long)]
+    pub repair_lower_bound: bool,
     /// Output directory.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
@@ -79,6 +83,9 @@ fn settings(a: &Args) -> anyhow::Result<CorridorSettings> {
     }
     if let Some(v) = a.ds {
         s.ds_m = v;
+    }
+    if a.repair_lower_bound {
+        s.repair_lower_bound = true;
     }
     s.validate()?;
     Ok(s)

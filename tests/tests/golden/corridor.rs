@@ -85,6 +85,7 @@ fn run_case(name: &str) {
         accel_power_fraction: Some(case.accel_power_fraction),
         stop_speed_kmh: Some(case.stop_speed_kmh),
         ds: Some(case.ds_m),
+        repair_lower_bound: false,
         out: out.clone(),
     };
     assert_eq!(run(args, &Global { quiet: true }).unwrap(), 0);
