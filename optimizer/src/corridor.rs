@@ -52,7 +52,11 @@
 //!   standstill, or lets the speed fall to the stop speed, on the gradient — is reported. (An
 //!   acceleration that merely slows on a climb keeps following the fraction-of-power dynamics.)
 //!
-//! Consecutive failing grid steps are merged into one issue with the range and the worst point.
+//! Consecutive failing grid steps are merged into one issue with the range and the worst point;
+//! for an unfollowable lower bound the worst shortfall is the speed the truck loses below v_lo
+//! at full power over the stretch. With `repair_lower_bound` the lower bound is instead lowered
+//! to that full-power envelope (v_lo(s_{k+1}) ≤ full-power step from v_lo(s_k)), and each
+//! repaired stretch is reported as informational [`IssueKind::LowerRepaired`].
 
 use crate::cycle::ReferenceCycle;
 use crate::force::ForceModel;
@@ -567,9 +571,9 @@ pub fn build_corridor(
     // sections: a stop ends its section; a stop at the very start opens section 0
     let mut section = Vec::with_capacity(n);
     let mut sec = 0u32;
-    for k in 0..n {
+    for (k, &is_stop) in stop.iter().enumerate() {
         section.push(sec);
-        if stop[k] && k > 0 && k < n - 1 {
+        if is_stop && k > 0 && k < n - 1 {
             sec += 1;
         }
     }
