@@ -8,3 +8,5 @@ mod stats;
 mod util;
 
 mod simulate;
+mod corridor;
+
