@@ -62,7 +62,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// Names of the built-in presets (TOML files under `sample-data/vehicles/`, compiled in).
-pub const PRESETS: &[&str] = &["thesis-ch4", "thesis-ch5", "vecto-40t-longhaul", "vecto-12t-delivery"];
+pub const PRESETS: &[&str] = &["thesis-ch4", "thesis-ch5", "vecto-40t-longhaul", "vecto-12t-delivery", "aac2016"];
 
 macro_rules! embed {
     ($($p:literal),* $(,)?) => {
@@ -76,6 +76,7 @@ const EMBEDDED: &[(&str, &str)] = embed![
     "thesis-ch5.toml",
     "vecto-40t-longhaul.toml",
     "vecto-12t-delivery.toml",
+    "aac2016.toml",
     "vecto/vecto-3.0.1-generic/40t_Long_Haul_Truck/40t_Long_Haul_Truck.vmap",
     "vecto/vecto-3.0.1-generic/40t_Long_Haul_Truck/40t_Long_Haul_Truck.vfld",
     "vecto/vecto-3.0.1-generic/40t_Long_Haul_Truck/40t_Long_Haul_Truck.vgbx",
