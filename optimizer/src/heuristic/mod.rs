@@ -625,6 +625,12 @@ impl<'a> Pre<'a> {
         if mps_to_kmh(dev) < self.set.min_deviation_kmh {
             return None;
         }
+        // v_min (45 km/h) bounds every section, not only the lead-in of a downhill: a full-power
+        // climb whose integrated profile collapses below it (gear hunting with shift pauses on a
+        // long grade) is no usable plan; the controller cruises over that hill instead.
+        if v_low < v_min - 1e-9 {
+            return None;
+        }
         Some(Section {
             kind,
             start_m: s0,

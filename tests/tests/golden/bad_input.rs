@@ -68,7 +68,7 @@ fn truncated_parquet() {
 
 #[test]
 fn corrupt_parquet() {
-    let (o, e, bad) = batch("corrupt", |p| {
+    let (o, e, _bad) = batch("corrupt", |p| {
         let mut b = good_bytes();
         // Keep the footer intact, scramble the column chunks.
         let n = b.len();

@@ -10,3 +10,4 @@ mod util;
 mod simulate;
 mod corridor;
 
+mod highway;
