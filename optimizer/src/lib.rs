@@ -19,6 +19,7 @@
 
 pub mod corridor;
 pub mod cycle;
+pub mod dp;
 pub mod error;
 pub mod force;
 pub mod stats;

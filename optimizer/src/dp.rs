@@ -1,0 +1,1546 @@
+//! Fuel-optimal speed, gear and neutral coasting by dynamic programming (thesis chapter 5,
+//! sections 5.2–5.3).
+//!
+//! Where it sits in the flow: a [`Corridor`] (from `corridor::build_corridor`, chapter 5
+//! settings: stops at 10 km/h, lower bound after a rise at 60 % power) and a chapter 5
+//! [`Powertrain`] go in; a [`DpSolution`] comes out: the optimal trajectory (speed, gear, mode,
+//! engine speed and torque, brake force, fuel) over distance, its fuel and trip time, and a
+//! status. [`calibrate_beta`] finds the time weight β that gives a prescribed trip time (equal
+//! trip time comparison of section 5.4).
+//!
+//! # Formulation (section 5.2)
+//!
+//! Stages every ∆s (default 10 m, the last step may be shorter) at s_k; at every stage a speed
+//! grid of step ∆v (default 0.1 m/s) restricted to the corridor [v_lo(s_k), v_hi(s_k)] (grid
+//! speeds are the multiples of ∆v inside the corridor; where the corridor is narrower than ∆v
+//! and holds no multiple, as at a pinned stop speed, the single point (v_lo + v_hi)/2). The state
+//! is x_k = (v_k, g_k) (5.15) with g = 0 for neutral. The objective is Σ m_f,k + β t_k (5.17)
+//! with t_k = 2∆s/(v_k + v_k+1) (5.18). The chassis dynamics (5.1) are discretised by Euler
+//! forward in distance on kinetic energy: ½ m c_m (v_k+1² − v_k²) = ∆s (T_w/r_w + F_env(v_k, α_k)
+//! − F_b) with the engine at ω(g, v_k) during the step.
+//!
+//! # Transitions (sections 5.3.2–5.3.5)
+//!
+//! * **same gear** (5.20, 5.21): for every grid speed of the next stage at which the gear is
+//!   feasible (5.12), the flywheel torque (T_fw ≥ −T_d, ≤ T_max, 5.5) and/or brake force that
+//!   reaches it; fuel ṁ_f(ω, T_fw) (5.7) from the map (outside the map: infeasible).
+//! * **coasting in neutral** (5.22): T_w = 0, c_m with γ_g = 0, idle fuel ṁ_f(ω_idle, 0) (5.8),
+//!   brake only against overspeed (down to the top grid speed of the next stage); the cost-to-go
+//!   is interpolated linearly between the two surrounding grid speeds. Neutral can be engaged
+//!   from any gear at a stage; leaving it is a gear change.
+//! * **coasting with gear**: T_fw = −T_d(ω), zero fuel (5.9), same interpolation.
+//! * **gear change** (5.23, 5.24): τ_g of rolling with open clutch (zero flywheel torque,
+//!   c_m with γ_g = 0), starting at a stage and usually ending between stages n and n+1; the
+//!   cost-to-go there is the bilinear interpolation over position and speed of the four
+//!   surrounding values. Fuel is zero for an upshift and ṁ_f(ω_k, 0) τ_g for a downshift or
+//!   when engaging from neutral (ω_k = ω_idle), plus the rotational energy I_e(ω_2² − ω_1²)/2
+//!   converted to fuel with e = e_ideal γ_c (5.13). The target gear is any engaged gear other
+//!   than the current one. A shift that ends before the next stage interpolates with the values
+//!   of its own stage k; there (and at any stage n the vehicle has already passed) only the
+//!   values *without* a further gear change are used, so the recursion stays explicit.
+//!
+//! Infeasible states carry the large finite cost [`INFEASIBLE_COST`]; interpolation never mixes
+//! a feasible and an infeasible value (a neighbour with positive weight that is infeasible makes
+//! the transition infeasible), so there is no NaN or inf arithmetic anywhere.
+//!
+//! # Forward pass (section 5.3.6)
+//!
+//! The control of every state is stored. The forward pass starts from the best state of the
+//! first stage and re-simulates with the stored controls. Off the grid (after coasting or a
+//! gear change), the control is interpolated between the two surrounding grid speeds of the
+//! same gear when both have the same kind (the target speed of a same-gear transition is
+//! interpolated), otherwise the control of the nearest one is taken. When such a control is not
+//! feasible at the actual state (torque limit, engine speed, or it would leave the corridor),
+//! the transition is re-optimised at the actual state against the stored cost-to-go (counted in
+//! [`DpSolution::n_reoptimised`]). After a gear change that ends between stages n and n+1, the
+//! residual piece to stage n+1 belongs to no stored state; its transition (same gear or
+//! coasting) is optimised at the actual position and speed against J_n+1. (Applying the stored
+//! control of stage n over the residual distance instead was measured to drift 0.8 % from the
+//! DP's cost on a shift-heavy case; re-optimising the residual brings it to < 0.1 %.)
+//!
+//! # Parallelism and memory
+//!
+//! Stages are sequential; the states of a stage are independent and are evaluated with rayon
+//! (one task per grid speed, all gears). The per-speed quantities of a stage (engine speed,
+//! torque limits, environmental force, end of a gear change) are computed once per state and
+//! reused over all targets. Memory: two `f64` (J with and without a gear change) and one
+//! 4-byte control per state.
+
+use crate::corridor::Corridor;
+use crate::vehicle::Powertrain;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Cost of an infeasible state (finite, so no inf/NaN arithmetic; far above any real cost).
+pub const INFEASIBLE_COST: f64 = 1.0e12;
+/// A cost at or above this is infeasible.
+const FEASIBLE_LIMIT: f64 = 0.5 * INFEASIBLE_COST;
+/// Relative tolerance for "on a grid point" and bound checks, m/s.
+const V_TOL: f64 = 1e-9;
+
+/// Settings of the DP; defaults are the thesis values (section 5.2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DpSettings {
+    /// Stage length ∆s, m (thesis: 10).
+    pub ds_m: f64,
+    /// Speed grid step ∆v, m/s (thesis: 0.1).
+    pub dv_mps: f64,
+    /// Time weight β of the objective Σ m_f + β t (5.17), g/s. The equal-trip-time study
+    /// overrides it by [`calibrate_beta`].
+    pub beta_gps: f64,
+    /// Allow coasting in neutral (5.3.3) (thesis table 5.2: "neutral allowed").
+    pub allow_neutral: bool,
+    /// Allow coasting with gear (5.3.4).
+    pub allow_gear_coasting: bool,
+    /// Allow gear changes (5.3.5).
+    pub allow_gear_change: bool,
+    /// Largest gear step of one gear change (|g' − g|, any value ≥ the number of gears means
+    /// any gear); engaging from neutral may go to any gear.
+    pub max_gear_step: usize,
+    /// Speed at the last stage, m/s; `None`: any grid speed of the corridor's last point (the
+    /// chapter 5 corridors pin the end to the stop speed anyway).
+    pub end_speed_mps: Option<f64>,
+    /// Evaluate the states of a stage in parallel (rayon).
+    pub parallel: bool,
+}
+
+impl Default for DpSettings {
+    fn default() -> Self {
+        DpSettings {
+            ds_m: 10.0,
+            dv_mps: 0.1,
+            beta_gps: 1.0,
+            allow_neutral: false,
+            allow_gear_coasting: true,
+            allow_gear_change: true,
+            max_gear_step: 99,
+            end_speed_mps: None,
+            parallel: true,
+        }
+    }
+}
+
+impl DpSettings {
+    /// Checks every field for its domain.
+    pub fn validate(&self) -> crate::Result<()> {
+        let pos = [("ds_m", self.ds_m), ("dv_mps", self.dv_mps)];
+        for (name, v) in pos {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(crate::Error::invalid(name, format!("must be finite and > 0, got {v}")));
+            }
+        }
+        if !(self.beta_gps.is_finite() && self.beta_gps >= 0.0) {
+            return Err(crate::Error::invalid("beta_gps", format!("must be finite and >= 0, got {}", self.beta_gps)));
+        }
+        if self.dv_mps > 5.0 {
+            return Err(crate::Error::invalid("dv_mps", format!("{} m/s is coarser than any corridor", self.dv_mps)));
+        }
+        if self.max_gear_step == 0 {
+            return Err(crate::Error::invalid("max_gear_step", "must be >= 1"));
+        }
+        if let Some(v) = self.end_speed_mps {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(crate::Error::invalid("end_speed_mps", format!("must be finite and > 0, got {v}")));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What the truck does from a trajectory point to the next.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// Same gear with flywheel torque above the drag torque (fuel injected, or T_fw ≥ −T_d).
+    Drive,
+    /// Same gear, no fuel and the service brake (speed reduced to a lower target).
+    Brake,
+    /// Coasting with gear: no fuel, engine drag (5.9).
+    CoastGear,
+    /// Coasting in neutral: idle fuel (5.8).
+    CoastNeutral,
+    /// Gear change in progress: open clutch for τ_g.
+    Shift,
+    /// Last point.
+    End,
+}
+
+impl Mode {
+    /// Lower-case name as written to `trajectory.parquet`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Mode::Drive => "drive",
+            Mode::Brake => "brake",
+            Mode::CoastGear => "coast_gear",
+            Mode::CoastNeutral => "coast_neutral",
+            Mode::Shift => "shift",
+            Mode::End => "end",
+        }
+    }
+}
+
+/// One point of the optimal trajectory; the quantities hold from this point to the next.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DpPoint {
+    /// Position, m.
+    pub s_m: f64,
+    /// Time since the start, s.
+    pub t_s: f64,
+    /// Speed, m/s.
+    pub v_mps: f64,
+    /// Engaged gear (0 = neutral); during a shift the gear being left.
+    pub gear: u8,
+    /// What happens until the next point.
+    pub mode: Mode,
+    /// Engine speed, rad/s (ω_idle in neutral, ω of the gear being left during a shift).
+    pub engine_speed_radps: f64,
+    /// Flywheel torque T_fw, N·m (0 in neutral and during a shift).
+    pub flywheel_torque_nm: f64,
+    /// Service brake force, N (≥ 0).
+    pub brake_force_n: f64,
+    /// Fuel flow until the next point, g/s.
+    pub fuel_rate_gps: f64,
+    /// Fuel used from the start to this point, g.
+    pub fuel_g: f64,
+}
+
+/// Solver outcome as data (bad input is an `Err` of [`DpSolver::new`] instead).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "status", rename_all = "snake_case")]
+pub enum DpStatus {
+    /// An optimal trajectory was found.
+    Solved,
+    /// No state of the stage at `at_s_m` can reach the end inside the corridor: the corridor
+    /// cannot be followed from there (e.g. the truck cannot accelerate as the lower bound asks).
+    Infeasible { at_s_m: f64 },
+}
+
+impl DpStatus {
+    /// `solved`, `infeasible`.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            DpStatus::Solved => "solved",
+            DpStatus::Infeasible { .. } => "infeasible",
+        }
+    }
+}
+
+/// Result of one DP solve.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct DpSolution {
+    pub status: DpStatus,
+    /// β used, g/s.
+    pub beta_gps: f64,
+    /// The DP's own optimal cost J_0(x_0) = Σ m_f + β t, g (INFEASIBLE_COST when infeasible).
+    pub dp_cost: f64,
+    /// Fuel of the forward pass, g.
+    pub fuel_g: f64,
+    /// Trip time of the forward pass, s.
+    pub trip_time_s: f64,
+    /// Distance, m.
+    pub distance_m: f64,
+    /// Trajectory points (stages, plus the ends of gear changes between stages).
+    pub trajectory: Vec<DpPoint>,
+    /// Forward-pass transitions that had to be re-optimised at the actual state (5.3.6).
+    pub n_reoptimised: usize,
+    /// Number of DP states (stages × speeds × gears incl. neutral).
+    pub n_states: usize,
+    /// Wall-clock time of the solve, s.
+    pub solve_time_s: f64,
+}
+
+impl DpSolution {
+    /// Forward-pass cost Σ m_f + β t, g.
+    pub fn forward_cost(&self) -> f64 {
+        self.fuel_g + self.beta_gps * self.trip_time_s
+    }
+
+    /// Number of gear changes (between engaged gears, and from neutral into a gear).
+    pub fn gear_changes(&self) -> usize {
+        let mut n = 0;
+        let mut prev: Option<&DpPoint> = None;
+        for p in &self.trajectory {
+            if p.mode == Mode::Shift && prev.is_none_or(|q| q.mode != Mode::Shift) {
+                n += 1;
+            }
+            prev = Some(p);
+        }
+        n
+    }
+
+    /// Share of the distance spent in a mode, 0..1.
+    pub fn distance_share(&self, mode: Mode) -> f64 {
+        if self.distance_m <= 0.0 {
+            return 0.0;
+        }
+        let d: f64 = self.trajectory.windows(2).filter(|w| w[0].mode == mode).map(|w| w[1].s_m - w[0].s_m).sum();
+        d / self.distance_m
+    }
+}
+
+/// A stage: position, step to the next stage, road and speed grid.
+#[derive(Debug, Clone)]
+struct Stage {
+    s_m: f64,
+    /// Distance to the next stage (0 at the last).
+    d_m: f64,
+    grade: f64,
+    /// First grid speed, m/s.
+    v0: f64,
+    /// Number of grid speeds (≥ 1).
+    n: usize,
+}
+
+impl Stage {
+    fn v(&self, i: usize, dv: f64) -> f64 {
+        self.v0 + i as f64 * dv
+    }
+    fn top(&self, dv: f64) -> f64 {
+        self.v(self.n - 1, dv)
+    }
+}
+
+/// A stored control (4 bytes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Control {
+    None,
+    /// Same gear to grid speed index at the next stage.
+    Drive(u16),
+    CoastNeutral,
+    CoastGear,
+    /// Gear change to this gear.
+    Shift(u8),
+}
+
+/// A control at a continuous state (after interpolation).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Action {
+    Drive { v_target: f64 },
+    CoastNeutral,
+    CoastGear,
+    Shift { to: usize },
+}
+
+/// Where a gear change started at stage k with speed v ends.
+#[derive(Debug, Clone, Copy)]
+struct ShiftEnd {
+    /// The shift ends in [s_n, s_n+1).
+    n: usize,
+    /// Fraction of the way from s_n to s_n+1.
+    lambda: f64,
+    v_end: f64,
+    /// Speeds when passing the stages k+1..=n (after any overspeed braking) — at most a few.
+    passes: [f64; 8],
+    /// Time since the start of the shift at each pass, s.
+    pass_t: [f64; 8],
+    n_passes: usize,
+    /// Brake work against overspeed, J (no fuel, reported only).
+    brake_work_j: f64,
+}
+
+/// One transition evaluated at a (possibly off-grid) state.
+#[derive(Debug, Clone, Copy)]
+struct Step {
+    /// Fuel, g.
+    fuel_g: f64,
+    /// Time, s.
+    time_s: f64,
+    /// End speed, m/s.
+    v_end: f64,
+    omega: f64,
+    t_fw: f64,
+    brake_n: f64,
+    mode: Mode,
+}
+
+/// The DP over a corridor for one powertrain; precomputes the stage grids at construction.
+#[derive(Debug)]
+pub struct DpSolver<'a> {
+    pt: &'a Powertrain,
+    settings: DpSettings,
+    stages: Vec<Stage>,
+    n_gears: usize,
+    /// c_m per gear index (0 = neutral).
+    cm: Vec<f64>,
+    mass: f64,
+    rw: f64,
+    idle_fuel: f64,
+    tau: f64,
+    max_brake: f64,
+}
+
+/// Cost-to-go tables of one solve.
+struct Tables {
+    /// J_k(x) incl. gear changes, per stage, state index i·(G+1)+g.
+    j: Vec<Vec<f64>>,
+    /// J_k(x) without a gear change at stage k.
+    jns: Vec<Vec<f64>>,
+    u: Vec<Vec<Control>>,
+}
+
+fn lerp_at(s: &[f64], y: &[f64], x: f64) -> f64 {
+    if x <= s[0] {
+        return y[0];
+    }
+    let n = s.len();
+    if x >= s[n - 1] {
+        return y[n - 1];
+    }
+    let i = s.partition_point(|&v| v <= x) - 1;
+    let w = (x - s[i]) / (s[i + 1] - s[i]);
+    y[i] + w * (y[i + 1] - y[i])
+}
+
+impl<'a> DpSolver<'a> {
+    /// Validates the settings and corridor and lays out the stages and speed grids.
+    pub fn new(corridor: &Corridor, powertrain: &'a Powertrain, settings: DpSettings) -> crate::Result<Self> {
+        settings.validate()?;
+        let n = corridor.len();
+        if n < 2 {
+            return Err(crate::Error::invalid("corridor", format!("needs at least 2 points, has {n}")));
+        }
+        for (name, len) in [
+            ("v_lo_mps", corridor.v_lo_mps.len()),
+            ("v_hi_mps", corridor.v_hi_mps.len()),
+            ("grade", corridor.grade.len()),
+        ] {
+            if len != n {
+                return Err(crate::Error::invalid("corridor", format!("{name} has {len} values, s_m has {n}")));
+            }
+        }
+        for i in 0..n {
+            let (s, lo, hi, gr) = (corridor.s_m[i], corridor.v_lo_mps[i], corridor.v_hi_mps[i], corridor.grade[i]);
+            if !(s.is_finite() && lo.is_finite() && hi.is_finite() && gr.is_finite()) {
+                return Err(crate::Error::invalid("corridor", format!("non-finite value at s = {s} m (index {i})")));
+            }
+            if i > 0 && s <= corridor.s_m[i - 1] {
+                return Err(crate::Error::invalid("corridor", format!("s_m not strictly increasing at index {i} ({s} m)")));
+            }
+            if lo > hi + V_TOL {
+                return Err(crate::Error::invalid("corridor", format!("empty at s = {s} m: v_lo {lo} > v_hi {hi} m/s")));
+            }
+            if hi <= 0.0 {
+                return Err(crate::Error::invalid(
+                    "corridor",
+                    format!("v_hi = {hi} m/s at s = {s} m; the DP needs positive speeds (chapter 5 stops at 10 km/h)"),
+                ));
+            }
+        }
+        let dv = settings.dv_mps;
+        let (s0, s_end) = (corridor.s_m[0], corridor.s_m[n - 1]);
+        let n_steps = ((s_end - s0) / settings.ds_m - 1e-9).ceil().max(1.0) as usize;
+        let mut stages = Vec::with_capacity(n_steps + 1);
+        for k in 0..=n_steps {
+            let s = (s0 + k as f64 * settings.ds_m).min(s_end);
+            let s = if k == n_steps { s_end } else { s };
+            let lo = lerp_at(&corridor.s_m, &corridor.v_lo_mps, s).max(0.05);
+            let hi = lerp_at(&corridor.s_m, &corridor.v_hi_mps, s);
+            let grade = lerp_at(&corridor.s_m, &corridor.grade, s);
+            let (mut lo, mut hi) = (lo.min(hi), hi);
+            if k == n_steps {
+                if let Some(ve) = settings.end_speed_mps {
+                    if ve < lo - V_TOL || ve > hi + V_TOL {
+                        return Err(crate::Error::invalid(
+                            "end_speed_mps",
+                            format!("{ve} m/s is outside the corridor end [{lo}, {hi}] m/s"),
+                        ));
+                    }
+                    lo = ve;
+                    hi = ve;
+                }
+            }
+            let j_lo = (lo / dv - 1e-7).ceil();
+            let j_hi = (hi / dv + 1e-7).floor();
+            let (v0, cnt) = if j_lo <= j_hi && (lo - hi).abs() > V_TOL {
+                (j_lo * dv, (j_hi - j_lo) as usize + 1)
+            } else {
+                hi = hi.max(lo);
+                (0.5 * (lo + hi), 1)
+            };
+            if cnt > u16::MAX as usize {
+                return Err(crate::Error::invalid("dv_mps", format!("{cnt} grid speeds at one stage is too many")));
+            }
+            stages.push(Stage { s_m: s, d_m: 0.0, grade, v0, n: cnt });
+        }
+        for k in 0..n_steps {
+            stages[k].d_m = stages[k + 1].s_m - stages[k].s_m;
+        }
+        let n_gears = powertrain.n_gears();
+        if n_gears == 0 || n_gears > 250 {
+            return Err(crate::Error::invalid("powertrain", format!("{n_gears} gears")));
+        }
+        let cm = (0..=n_gears).map(|g| powertrain.mass_factor(g)).collect();
+        Ok(DpSolver {
+            pt: powertrain,
+            n_gears,
+            cm,
+            mass: powertrain.mass_kg(),
+            rw: powertrain.wheel_radius_m(),
+            idle_fuel: powertrain.idle_fuel_rate_gps(),
+            tau: powertrain.shift_time_s(),
+            max_brake: powertrain.max_brake_force_n(),
+            stages,
+            settings,
+        })
+    }
+
+    /// The settings in use.
+    pub fn settings(&self) -> &DpSettings {
+        &self.settings
+    }
+
+    /// Number of stages.
+    pub fn n_stages(&self) -> usize {
+        self.stages.len()
+    }
+
+    /// Number of states (stages × grid speeds × (gears + neutral)).
+    pub fn n_states(&self) -> usize {
+        self.stages.iter().map(|s| s.n).sum::<usize>() * (self.n_gears + 1)
+    }
+
+    /// Stage positions and their speed grids (for tests and plots): (s_m, grid speeds).
+    pub fn grid(&self) -> Vec<(f64, Vec<f64>)> {
+        let dv = self.settings.dv_mps;
+        self.stages.iter().map(|st| (st.s_m, (0..st.n).map(|i| st.v(i, dv)).collect())).collect()
+    }
+
+    /// Solves with the settings' β.
+    pub fn solve(&self) -> DpSolution {
+        self.solve_with_beta(self.settings.beta_gps)
+    }
+
+    /// Solves with time weight `beta_gps` (g/s); the grids are reused.
+    pub fn solve_with_beta(&self, beta_gps: f64) -> DpSolution {
+        let t0 = std::time::Instant::now();
+        let beta = if beta_gps.is_finite() { beta_gps.max(0.0) } else { 0.0 };
+        let tables = self.backward(beta);
+        let mut sol = self.forward(&tables, beta);
+        sol.solve_time_s = t0.elapsed().as_secs_f64();
+        sol
+    }
+
+    fn ng(&self) -> usize {
+        self.n_gears + 1
+    }
+
+    // ---------------------------------------------------------------- physics of one step
+
+    fn omega(&self, g: usize, v: f64) -> f64 {
+        if g == 0 { self.pt.idle_speed_radps() } else { self.pt.engine_speed_radps(g, v) }
+    }
+
+    /// Per-state quantities of a same-gear step (computed once, reused over all targets).
+    fn drive_ctx(&self, g: usize, v: f64, d: f64, grade: f64) -> Option<DriveCtx> {
+        if g == 0 || !self.pt.gear_feasible(g, v) {
+            return None;
+        }
+        let omega = self.pt.engine_speed_radps(g, v);
+        let t_d = self.pt.drag_torque_nm(omega);
+        Some(DriveCtx {
+            g,
+            v,
+            d,
+            omega,
+            f_env: self.pt.env_force_n(v, grade),
+            t_d,
+            f_coast: self.pt.wheel_torque_nm(g, omega, -t_d) / self.rw,
+            t_max: self.pt.max_flywheel_torque_nm(omega),
+            m_cm: self.mass * self.cm[g],
+        })
+    }
+
+    /// Same gear to `v_target` (5.20, 5.21): the flywheel torque or brake force that reaches
+    /// it. `Err(true)` when the torque limit is exceeded (higher targets are out of reach too).
+    fn drive_to(&self, c: &DriveCtx, v_target: f64) -> Result<Step, bool> {
+        if v_target <= 0.0 || !self.pt.gear_feasible(c.g, v_target) {
+            return Err(false);
+        }
+        let f_req = c.m_cm * (v_target * v_target - c.v * c.v) / (2.0 * c.d) - c.f_env;
+        let time_s = 2.0 * c.d / (c.v + v_target);
+        if f_req < c.f_coast {
+            let brake = c.f_coast - f_req;
+            if brake > self.max_brake {
+                return Err(false);
+            }
+            return Ok(Step { fuel_g: 0.0, time_s, v_end: v_target, omega: c.omega, t_fw: -c.t_d, brake_n: brake, mode: Mode::Brake });
+        }
+        let t_fw = self.pt.flywheel_torque_for_wheel_nm(c.g, c.omega, f_req * self.rw);
+        if t_fw > c.t_max + 1e-9 {
+            return Err(true);
+        }
+        let rate = self.pt.fuel_rate_gps(c.omega, t_fw.max(-c.t_d)).ok_or(false)?;
+        Ok(Step { fuel_g: rate * time_s, time_s, v_end: v_target, omega: c.omega, t_fw, brake_n: 0.0, mode: Mode::Drive })
+    }
+
+    fn step_drive(&self, g: usize, v: f64, v_target: f64, d: f64, grade: f64) -> Option<Step> {
+        self.drive_to(&self.drive_ctx(g, v, d, grade)?, v_target).ok()
+    }
+
+    /// Same gear at full torque from v over d (used when an interpolated target asks for more).
+    fn step_full_torque(&self, g: usize, v: f64, d: f64, grade: f64) -> Option<Step> {
+        if g == 0 || !self.pt.gear_feasible(g, v) {
+            return None;
+        }
+        let omega = self.pt.engine_speed_radps(g, v);
+        let t_fw = self.pt.max_flywheel_torque_nm(omega);
+        let f = self.pt.wheel_torque_nm(g, omega, t_fw) / self.rw + self.pt.env_force_n(v, grade);
+        let v2 = v * v + 2.0 * d * f / (self.mass * self.cm[g]);
+        if v2 <= 0.0 {
+            return None;
+        }
+        let v_end = v2.sqrt();
+        if !self.pt.gear_feasible(g, v_end) {
+            return None;
+        }
+        let rate = self.pt.fuel_rate_gps(omega, t_fw)?;
+        let time_s = 2.0 * d / (v + v_end);
+        Some(Step { fuel_g: rate * time_s, time_s, v_end, omega, t_fw, brake_n: 0.0, mode: Mode::Drive })
+    }
+
+    /// Coasting in neutral (`g = 0` result) or with gear `g` over d; brakes down to `v_top`
+    /// against overspeed (5.22).
+    fn step_coast(&self, neutral: bool, g: usize, v: f64, d: f64, grade: f64, v_top: f64) -> Option<Step> {
+        let (cm, f_w, omega, t_fw, rate, mode) = if neutral {
+            (self.cm[0], 0.0, self.pt.idle_speed_radps(), 0.0, self.idle_fuel, Mode::CoastNeutral)
+        } else {
+            if g == 0 || !self.pt.gear_feasible(g, v) {
+                return None;
+            }
+            let omega = self.pt.engine_speed_radps(g, v);
+            let t_d = self.pt.drag_torque_nm(omega);
+            (self.cm[g], self.pt.wheel_torque_nm(g, omega, -t_d) / self.rw, omega, -t_d, 0.0, Mode::CoastGear)
+        };
+        let f = f_w + self.pt.env_force_n(v, grade);
+        let v2 = v * v + 2.0 * d * f / (self.mass * cm);
+        if v2 <= 1e-6 {
+            return None;
+        }
+        let mut v_end = v2.sqrt();
+        let mut brake_n = 0.0;
+        if v_end > v_top + V_TOL {
+            brake_n = self.mass * cm * (v2 - v_top * v_top) / (2.0 * d);
+            if brake_n > self.max_brake {
+                return None;
+            }
+            v_end = v_top;
+        }
+        let time_s = 2.0 * d / (v + v_end);
+        Some(Step { fuel_g: rate * time_s, time_s, v_end, omega, t_fw, brake_n, mode })
+    }
+
+    /// Rolls with open clutch for τ_g from stage k at speed v (5.3.5): where it ends.
+    fn shift_end(&self, k: usize, v: f64) -> Option<ShiftEnd> {
+        let dv = self.settings.dv_mps;
+        let last = self.stages.len() - 1;
+        let m_eff = self.mass * self.cm[0];
+        let mut tau = self.tau;
+        let mut v = v;
+        let mut i = k;
+        let mut passes = [0.0; 8];
+        let mut pass_t = [0.0; 8];
+        let mut n_passes = 0;
+        let mut brake_work_j = 0.0;
+        loop {
+            if i >= last {
+                return None; // the shift would not finish before the end
+            }
+            let st = &self.stages[i];
+            let a = self.pt.env_force_n(v, st.grade) / m_eff;
+            let v2 = v * v + 2.0 * a * st.d_m;
+            let (reach, v_next) = if v2 > 0.0 {
+                let vn = v2.sqrt();
+                (2.0 * st.d_m / (v + vn), vn)
+            } else {
+                (f64::MAX, 0.0)
+            };
+            if reach >= tau {
+                // Ends inside this interval (constant force over the step: constant acceleration).
+                let v_end = v + a * tau;
+                if v_end <= 0.05 {
+                    return None;
+                }
+                let x = 0.5 * (v + v_end) * tau;
+                return Some(ShiftEnd { n: i, lambda: (x / st.d_m).clamp(0.0, 1.0), v_end, passes, pass_t, n_passes, brake_work_j });
+            }
+            tau -= reach;
+            let nx = &self.stages[i + 1];
+            let mut vn = v_next;
+            if vn < nx.v0 - V_TOL {
+                return None;
+            }
+            let top = nx.top(dv);
+            if vn > top + V_TOL {
+                brake_work_j += 0.5 * m_eff * (vn * vn - top * top);
+                vn = top;
+            }
+            if n_passes == passes.len() {
+                return None;
+            }
+            passes[n_passes] = vn;
+            pass_t[n_passes] = self.tau - tau;
+            n_passes += 1;
+            v = vn;
+            i += 1;
+        }
+    }
+
+    /// Fuel of a gear change from gear `from` at speed v to `to` ending at v_end (5.24, 5.13).
+    fn shift_fuel_g(&self, from: usize, v: f64, to: usize, v_end: f64) -> Option<f64> {
+        if to == 0 || to == from || !self.pt.gear_feasible(to, v_end) {
+            return None;
+        }
+        if from != 0 && !self.pt.gear_feasible(from, v) {
+            return None;
+        }
+        if from != 0 && self.settings.max_gear_step < self.n_gears && from.abs_diff(to) > self.settings.max_gear_step {
+            return None;
+        }
+        let w1 = self.omega(from, v);
+        let w2 = self.pt.engine_speed_radps(to, v_end);
+        let downshift = from == 0 || to < from;
+        let run = if downshift { self.pt.fuel_rate_gps(w1, 0.0)? * self.tau } else { 0.0 };
+        Some(run + self.pt.gear_change_fuel_g(w1, w2))
+    }
+
+    // ---------------------------------------------------------------- interpolation
+
+    /// J at stage k, gear g, continuous v (linear in v, 5.22); `None` if outside the grid or a
+    /// neighbour with positive weight is infeasible.
+    fn interp(&self, st: &Stage, table: &[f64], g: usize, v: f64) -> Option<f64> {
+        let dv = self.settings.dv_mps;
+        let ng = self.ng();
+        if st.n == 1 {
+            let j = table[g];
+            return ((v - st.v0).abs() <= 1e-6 && j < FEASIBLE_LIMIT).then_some(j);
+        }
+        let x = (v - st.v0) / dv;
+        if x < -1e-6 || x > (st.n - 1) as f64 + 1e-6 {
+            return None;
+        }
+        let i = (x.floor().max(0.0) as usize).min(st.n - 2);
+        let w = (x - i as f64).clamp(0.0, 1.0);
+        let (a, b) = (table[i * ng + g], table[(i + 1) * ng + g]);
+        if w < 1e-6 {
+            (a < FEASIBLE_LIMIT).then_some(a)
+        } else if w > 1.0 - 1e-6 {
+            (b < FEASIBLE_LIMIT).then_some(b)
+        } else if a < FEASIBLE_LIMIT && b < FEASIBLE_LIMIT {
+            Some(a + w * (b - a))
+        } else {
+            None
+        }
+    }
+
+    /// Bilinear cost-to-go at the end of a shift (5.23): no-shift values of stage n (already
+    /// passed) and full values of stage n+1.
+    fn interp_shift(&self, end: &ShiftEnd, to: usize, jns_n: &[f64], j_n1: &[f64]) -> Option<f64> {
+        let lam = end.lambda;
+        let a = if lam < 1.0 - 1e-9 { Some(self.interp(&self.stages[end.n], jns_n, to, end.v_end)?) } else { None };
+        let b = if lam > 1e-9 { Some(self.interp(&self.stages[end.n + 1], j_n1, to, end.v_end)?) } else { None };
+        match (a, b) {
+            (Some(a), Some(b)) => Some((1.0 - lam) * a + lam * b),
+            (Some(a), None) => Some(a),
+            (None, Some(b)) => Some(b),
+            (None, None) => None,
+        }
+    }
+
+    // ---------------------------------------------------------------- Bellman at one state
+
+    /// Best transition without a gear change from (stage k, v, g) over distance d to stage k+1.
+    fn best_noshift(&self, k: usize, v: f64, g: usize, d: f64, beta: f64, j_next: &[f64]) -> (f64, Control) {
+        let dv = self.settings.dv_mps;
+        let st = &self.stages[k];
+        let nx = &self.stages[k + 1];
+        let mut best = (INFEASIBLE_COST, Control::None);
+        let top = nx.top(dv);
+        let ng = self.ng();
+        if g == 0 && !self.settings.allow_neutral {
+            return best;
+        }
+        if g >= 1 {
+            let Some(ctx) = self.drive_ctx(g, v, d, st.grade) else { return best };
+            for jj in 0..nx.n {
+                let jn = j_next[jj * ng + g];
+                if jn >= FEASIBLE_LIMIT {
+                    continue;
+                }
+                match self.drive_to(&ctx, nx.v(jj, dv)) {
+                    Ok(step) => {
+                        let c = step.fuel_g + beta * step.time_s + jn;
+                        if c < best.0 {
+                            best = (c, Control::Drive(jj as u16));
+                        }
+                    }
+                    Err(true) => break,
+                    Err(false) => {}
+                }
+            }
+            if self.settings.allow_gear_coasting {
+                if let Some(step) = self.step_coast(false, g, v, d, st.grade, top) {
+                    if let Some(jn) = self.interp(nx, j_next, g, step.v_end) {
+                        let c = step.fuel_g + beta * step.time_s + jn;
+                        if c < best.0 {
+                            best = (c, Control::CoastGear);
+                        }
+                    }
+                }
+            }
+        }
+        if self.settings.allow_neutral {
+            if let Some(step) = self.step_coast(true, g, v, d, st.grade, top) {
+                if let Some(jn) = self.interp(nx, j_next, 0, step.v_end) {
+                    let c = step.fuel_g + beta * step.time_s + jn;
+                    if c < best.0 {
+                        best = (c, Control::CoastNeutral);
+                    }
+                }
+            }
+        }
+        best
+    }
+
+    /// Best gear change from (stage k, v, g) given where the shift ends.
+    fn best_shift(&self, v: f64, g: usize, end: &ShiftEnd, beta: f64, t: &ShiftTables<'_>) -> (f64, Control) {
+        let mut best = (INFEASIBLE_COST, Control::None);
+        if g == 0 && !self.settings.allow_neutral {
+            return best;
+        }
+        for to in 1..=self.n_gears {
+            let Some(fuel) = self.shift_fuel_g(g, v, to, end.v_end) else { continue };
+            let Some(jn) = self.interp_shift(end, to, t.jns_n, t.j_n1) else { continue };
+            let c = fuel + beta * self.tau + jn;
+            if c < best.0 {
+                best = (c, Control::Shift(to as u8));
+            }
+        }
+        best
+    }
+
+    // ---------------------------------------------------------------- backward pass
+
+    fn backward(&self, beta: f64) -> Tables {
+        let ng = self.ng();
+        let dv = self.settings.dv_mps;
+        let n_st = self.stages.len();
+        let mut j: Vec<Vec<f64>> = vec![Vec::new(); n_st];
+        let mut jns: Vec<Vec<f64>> = vec![Vec::new(); n_st];
+        let mut u: Vec<Vec<Control>> = vec![Vec::new(); n_st];
+        // Last stage: J = 0 for feasible states (5.3.1, step 1).
+        let last = &self.stages[n_st - 1];
+        let mut jl = vec![INFEASIBLE_COST; last.n * ng];
+        for i in 0..last.n {
+            let v = last.v(i, dv);
+            for g in 0..ng {
+                let ok = if g == 0 { self.settings.allow_neutral } else { self.pt.gear_feasible(g, v) };
+                if ok {
+                    jl[i * ng + g] = 0.0;
+                }
+            }
+        }
+        jns[n_st - 1] = jl.clone();
+        j[n_st - 1] = jl;
+        u[n_st - 1] = vec![Control::None; last.n * ng];
+
+        for k in (0..n_st - 1).rev() {
+            let st = &self.stages[k];
+            let len = st.n * ng;
+            // Phase 1: transitions without a gear change.
+            let mut cost_ns = vec![INFEASIBLE_COST; len];
+            let mut ctl_ns = vec![Control::None; len];
+            {
+                let j_next = &j[k + 1];
+                let work = |(i, (c, u)): (usize, (&mut [f64], &mut [Control]))| {
+                    let v = st.v(i, dv);
+                    for g in 0..ng {
+                        let (cc, uu) = self.best_noshift(k, v, g, st.d_m, beta, j_next);
+                        c[g] = cc;
+                        u[g] = uu;
+                    }
+                };
+                if self.settings.parallel {
+                    cost_ns.par_chunks_mut(ng).zip(ctl_ns.par_chunks_mut(ng)).enumerate().for_each(work);
+                } else {
+                    cost_ns.chunks_mut(ng).zip(ctl_ns.chunks_mut(ng)).enumerate().for_each(work);
+                }
+            }
+            jns[k] = cost_ns;
+            // Phase 2: gear changes, which interpolate among stages k.. (no-shift values) and
+            // k+1.. (full values).
+            let mut cost = jns[k].clone();
+            let mut ctl = ctl_ns;
+            if self.settings.allow_gear_change {
+                let work = |(i, (c, u)): (usize, (&mut [f64], &mut [Control]))| {
+                    let v = st.v(i, dv);
+                    let Some(end) = self.shift_end(k, v) else { return };
+                    let tabs = ShiftTables { jns_n: &jns[end.n], j_n1: &j[end.n + 1] };
+                    for g in 0..ng {
+                        let (cc, uu) = self.best_shift(v, g, &end, beta, &tabs);
+                        if cc < c[g] {
+                            c[g] = cc;
+                            u[g] = uu;
+                        }
+                    }
+                };
+                if self.settings.parallel {
+                    cost.par_chunks_mut(ng).zip(ctl.par_chunks_mut(ng)).enumerate().for_each(work);
+                } else {
+                    cost.chunks_mut(ng).zip(ctl.chunks_mut(ng)).enumerate().for_each(work);
+                }
+            }
+            j[k] = cost;
+            u[k] = ctl;
+        }
+        Tables { j, jns, u }
+    }
+
+    // ---------------------------------------------------------------- forward pass
+
+    /// Control at a continuous state from the stored controls (5.3.6).
+    fn lookup(&self, k: usize, v: f64, g: usize, table: &[Control]) -> Option<Action> {
+        let dv = self.settings.dv_mps;
+        let ng = self.ng();
+        let st = &self.stages[k];
+        let nx = self.stages.get(k + 1)?;
+        let to_action = |c: Control| -> Option<Action> {
+            match c {
+                Control::None => None,
+                Control::Drive(jj) => Some(Action::Drive { v_target: nx.v(jj as usize, dv) }),
+                Control::CoastNeutral => Some(Action::CoastNeutral),
+                Control::CoastGear => Some(Action::CoastGear),
+                Control::Shift(to) => Some(Action::Shift { to: to as usize }),
+            }
+        };
+        if st.n == 1 {
+            return ((v - st.v0).abs() <= 1e-6).then(|| to_action(table[g])).flatten();
+        }
+        let x = (v - st.v0) / dv;
+        if x < -1e-6 || x > (st.n - 1) as f64 + 1e-6 {
+            return None;
+        }
+        let i = (x.floor().max(0.0) as usize).min(st.n - 2);
+        let w = (x - i as f64).clamp(0.0, 1.0);
+        let (ca, cb) = (table[i * ng + g], table[(i + 1) * ng + g]);
+        if w < 1e-6 {
+            return to_action(ca);
+        }
+        if w > 1.0 - 1e-6 {
+            return to_action(cb);
+        }
+        match (ca, cb) {
+            (Control::Drive(a), Control::Drive(b)) => {
+                let vt = (1.0 - w) * nx.v(a as usize, dv) + w * nx.v(b as usize, dv);
+                Some(Action::Drive { v_target: vt })
+            }
+            (a, b) if a == b => to_action(a),
+            (a, b) => {
+                let (near, far) = if w < 0.5 { (a, b) } else { (b, a) };
+                to_action(near).or_else(|| to_action(far))
+            }
+        }
+    }
+
+    /// Applies a non-shift action over d from stage k; checks it stays feasible and inside the
+    /// next stage's grid.
+    fn apply(&self, k: usize, v: f64, g: usize, d: f64, action: Action) -> Option<(Step, usize)> {
+        let dv = self.settings.dv_mps;
+        let st = &self.stages[k];
+        let nx = &self.stages[k + 1];
+        let (lo, top) = (nx.v0, nx.top(dv));
+        let (step, g_next) = match action {
+            Action::Drive { v_target } => {
+                let step = match self.step_drive(g, v, v_target, d, st.grade) {
+                    Some(s) => s,
+                    None => self.step_full_torque(g, v, d, st.grade)?,
+                };
+                (step, g)
+            }
+            Action::CoastGear => (self.step_coast(false, g, v, d, st.grade, top)?, g),
+            Action::CoastNeutral => (self.step_coast(true, g, v, d, st.grade, top)?, 0),
+            Action::Shift { .. } => return None,
+        };
+        if step.v_end < lo - 1e-6 || step.v_end > top + 1e-6 {
+            return None;
+        }
+        if g_next >= 1 && !self.pt.gear_feasible(g_next, step.v_end) {
+            return None;
+        }
+        Some((step, g_next))
+    }
+
+    /// Re-optimises a non-shift transition at a continuous state against the stored tables.
+    fn reoptimise(&self, k: usize, v: f64, g: usize, d: f64, beta: f64, t: &Tables) -> Option<(Step, usize)> {
+        let dv = self.settings.dv_mps;
+        let nx = &self.stages[k + 1];
+        let mut best: Option<(f64, Step, usize)> = None;
+        let mut consider = |step: Option<(Step, usize)>, jn: Option<f64>| {
+            if let (Some((s, gn)), Some(jn)) = (step, jn) {
+                let c = s.fuel_g + beta * s.time_s + jn;
+                if best.as_ref().is_none_or(|b| c < b.0) {
+                    best = Some((c, s, gn));
+                }
+            }
+        };
+        if g >= 1 {
+            for jj in 0..nx.n {
+                let vt = nx.v(jj, dv);
+                let step = self.step_drive(g, v, vt, d, self.stages[k].grade).map(|s| (s, g));
+                let jn = t.j[k + 1][jj * self.ng() + g];
+                consider(step, (jn < FEASIBLE_LIMIT).then_some(jn));
+            }
+            if self.settings.allow_gear_coasting {
+                let step = self.apply(k, v, g, d, Action::CoastGear);
+                let jn = step.and_then(|(s, _)| self.interp(nx, &t.j[k + 1], g, s.v_end));
+                consider(step, jn);
+            }
+        }
+        if self.settings.allow_neutral {
+            let step = self.apply(k, v, g, d, Action::CoastNeutral);
+            let jn = step.and_then(|(s, _)| self.interp(nx, &t.j[k + 1], 0, s.v_end));
+            consider(step, jn);
+        }
+        best.map(|(_, s, gn)| (s, gn))
+    }
+
+    fn forward(&self, t: &Tables, beta: f64) -> DpSolution {
+        let ng = self.ng();
+        let dv = self.settings.dv_mps;
+        let n_st = self.stages.len();
+        let distance_m = self.stages[n_st - 1].s_m - self.stages[0].s_m;
+        let mut sol = DpSolution {
+            status: DpStatus::Solved,
+            beta_gps: beta,
+            dp_cost: INFEASIBLE_COST,
+            fuel_g: 0.0,
+            trip_time_s: 0.0,
+            distance_m,
+            trajectory: Vec::new(),
+            n_reoptimised: 0,
+            n_states: self.n_states(),
+            solve_time_s: 0.0,
+        };
+        // Infeasible: the last stage (from the end) at which no state reaches the end.
+        if let Some(k) = (0..n_st).rev().find(|&k| t.j[k].iter().all(|&c| c >= FEASIBLE_LIMIT)) {
+            sol.status = DpStatus::Infeasible { at_s_m: self.stages[k].s_m };
+            return sol;
+        }
+        let st0 = &self.stages[0];
+        let (mut best_i, mut best_c) = (0, INFEASIBLE_COST);
+        for (idx, &c) in t.j[0].iter().enumerate() {
+            if c < best_c {
+                best_c = c;
+                best_i = idx;
+            }
+        }
+        sol.dp_cost = best_c;
+        let mut v = st0.v(best_i / ng, dv);
+        let mut g = best_i % ng;
+        let mut k = 0;
+        let mut s = st0.s_m;
+        let (mut time, mut fuel) = (0.0, 0.0);
+        let traj = &mut sol.trajectory;
+        let push = |traj: &mut Vec<DpPoint>, s, time, v, g: usize, step: &Step, fuel| {
+            traj.push(DpPoint {
+                s_m: s,
+                t_s: time,
+                v_mps: v,
+                gear: g as u8,
+                mode: step.mode,
+                engine_speed_radps: step.omega,
+                flywheel_torque_nm: step.t_fw,
+                brake_force_n: step.brake_n,
+                fuel_rate_gps: if step.time_s > 0.0 { step.fuel_g / step.time_s } else { 0.0 },
+                fuel_g: fuel,
+            })
+        };
+        // `residual`: after a gear change that ended between stage k and k+1, at s (< s_k+1).
+        let mut residual = false;
+        while k < n_st - 1 {
+            let d = self.stages[k + 1].s_m - s;
+            // A residual piece (after a gear change ending between stages) is no stored state:
+            // its transition is optimised at the actual state against J_k+1.
+            let action = if residual { None } else { self.lookup(k, v, g, &t.u[k]) };
+            if let (Some(Action::Shift { to }), false) = (action, residual) {
+                let end = self.shift_end(k, v);
+                let fuel_shift = end.and_then(|e| self.shift_fuel_g(g, v, to, e.v_end));
+                if let (Some(end), Some(fs)) = (end, fuel_shift) {
+                    // Points at the shift start and at every stage passed during the shift; the
+                    // shift's fuel is spread evenly over τ_g.
+                    let rate = fs / self.tau;
+                    let shift = Step { fuel_g: rate, time_s: 1.0, v_end: 0.0, omega: self.omega(g, v), t_fw: 0.0, brake_n: 0.0, mode: Mode::Shift };
+                    push(traj, s, time, v, g, &shift, fuel);
+                    for p in 0..end.n_passes {
+                        let tp = end.pass_t[p];
+                        push(traj, self.stages[k + 1 + p].s_m, time + tp, end.passes[p], g, &shift, fuel + rate * tp);
+                    }
+                    let stn = &self.stages[end.n];
+                    time += self.tau;
+                    fuel += fs;
+                    v = end.v_end;
+                    g = to;
+                    if end.lambda >= 1.0 - 1e-9 {
+                        k = end.n + 1;
+                        s = self.stages[k].s_m;
+                        residual = false;
+                    } else {
+                        s = stn.s_m + end.lambda * stn.d_m;
+                        k = end.n;
+                        residual = true;
+                    }
+                    continue;
+                }
+            }
+            let applied = match action {
+                Some(a @ (Action::Drive { .. } | Action::CoastGear | Action::CoastNeutral)) => self.apply(k, v, g, d, a),
+                _ => None,
+            };
+            let applied = match applied {
+                Some(x) => Some(x),
+                None => {
+                    sol.n_reoptimised += usize::from(!residual);
+                    self.reoptimise(k, v, g, d, beta, t)
+                }
+            };
+            let Some((step, g_next)) = applied else {
+                sol.status = DpStatus::Infeasible { at_s_m: s };
+                break;
+            };
+            push(traj, s, time, v, g, &step, fuel);
+            time += step.time_s;
+            fuel += step.fuel_g;
+            v = step.v_end;
+            g = g_next;
+            k += 1;
+            s = self.stages[k].s_m;
+            residual = false;
+        }
+        let end_step = Step { fuel_g: 0.0, time_s: 0.0, v_end: v, omega: self.omega(g, v), t_fw: 0.0, brake_n: 0.0, mode: Mode::End };
+        push(traj, s, time, v, g, &end_step, fuel);
+        sol.fuel_g = fuel;
+        sol.trip_time_s = time;
+        sol
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct DriveCtx {
+    g: usize,
+    v: f64,
+    d: f64,
+    omega: f64,
+    f_env: f64,
+    t_d: f64,
+    f_coast: f64,
+    t_max: f64,
+    m_cm: f64,
+}
+
+struct ShiftTables<'t> {
+    jns_n: &'t [f64],
+    j_n1: &'t [f64],
+}
+
+/// Outcome of [`calibrate_beta`].
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct BetaCalibration {
+    /// β found, g/s.
+    pub beta_gps: f64,
+    /// DP solves used.
+    pub iterations: usize,
+    /// (trip time − target) / target.
+    pub time_error_rel: f64,
+    /// True when |time_error_rel| ≤ the tolerance.
+    pub converged: bool,
+}
+
+/// Finds β so that the DP's trip time equals `target_time_s` within `rel_tol` (section 5.4,
+/// equal trip time). Trip time falls with β; the root is bracketed by doubling and then found
+/// by the Illinois variant of regula falsi on log(1 + β), falling back to bisection. Returns the
+/// solution at the β found.
+pub fn calibrate_beta(
+    solver: &DpSolver<'_>,
+    target_time_s: f64,
+    beta_start_gps: f64,
+    rel_tol: f64,
+    max_iter: usize,
+) -> (DpSolution, BetaCalibration) {
+    let count = std::cell::Cell::new(0usize);
+    let eval = |beta: f64| {
+        count.set(count.get() + 1);
+        let s = solver.solve_with_beta(beta);
+        let err = if s.status == DpStatus::Solved { (s.trip_time_s - target_time_s) / target_time_s } else { f64::NAN };
+        (s, err)
+    };
+    let done = |s: DpSolution, err: f64, iters: usize| {
+        let cal = BetaCalibration { beta_gps: s.beta_gps, iterations: iters, time_error_rel: err, converged: err.abs() <= rel_tol };
+        (s, cal)
+    };
+    let b0 = beta_start_gps.max(1e-3);
+    let (s0, e0) = eval(b0);
+    if !e0.is_finite() || e0.abs() <= rel_tol {
+        return done(s0, e0, count.get());
+    }
+    // Bracket: err(β) is decreasing; err > 0 means too slow → raise β.
+    let x = |b: f64| b.ln_1p();
+    let bx = |x: f64| x.exp_m1();
+    let (mut lo, mut hi);
+    let mut best = (s0, e0);
+    if e0 > 0.0 {
+        lo = (b0, e0);
+        let mut b = b0;
+        loop {
+            b *= 4.0;
+            let (s, e) = eval(b);
+            if !e.is_finite() {
+                return done(best.0, best.1, count.get());
+            }
+            if e.abs() < best.1.abs() {
+                best = (s, e);
+            }
+            if e.abs() <= rel_tol {
+                return done(best.0, best.1, count.get());
+            }
+            if e < 0.0 {
+                hi = (b, e);
+                break;
+            }
+            lo = (b, e);
+            if count.get() >= max_iter || b > 1e6 {
+                return done(best.0, best.1, count.get());
+            }
+        }
+    } else {
+        hi = (b0, e0);
+        let mut b = b0;
+        loop {
+            b /= 4.0;
+            let bb = if b < 1e-4 { 0.0 } else { b };
+            let (s, e) = eval(bb);
+            if !e.is_finite() {
+                return done(best.0, best.1, count.get());
+            }
+            if e.abs() < best.1.abs() {
+                best = (s, e);
+            }
+            if e.abs() <= rel_tol {
+                return done(best.0, best.1, count.get());
+            }
+            if e > 0.0 {
+                lo = (bb, e);
+                break;
+            }
+            hi = (bb, e);
+            if count.get() >= max_iter || bb == 0.0 {
+                return done(best.0, best.1, count.get());
+            }
+        }
+    }
+    // Illinois regula falsi on x = ln(1+β).
+    let (mut flo, mut fhi) = (lo.1, hi.1);
+    let mut side = 0i32;
+    while count.get() < max_iter {
+        let (xl, xh) = (x(lo.0), x(hi.0));
+        let mut xm = xl - flo * (xh - xl) / (fhi - flo);
+        if !xm.is_finite() || xm <= xl.min(xh) || xm >= xl.max(xh) || (xh - xl).abs() < 1e-12 {
+            xm = 0.5 * (xl + xh);
+        }
+        let bm = bx(xm);
+        let (s, e) = eval(bm);
+        if !e.is_finite() {
+            break;
+        }
+        if e.abs() < best.1.abs() {
+            best = (s, e);
+        }
+        if e.abs() <= rel_tol {
+            break;
+        }
+        if e > 0.0 {
+            lo = (bm, e);
+            flo = e;
+            if side == 1 {
+                fhi *= 0.5;
+            }
+            side = 1;
+        } else {
+            hi = (bm, e);
+            fhi = e;
+            if side == -1 {
+                flo *= 0.5;
+            }
+            side = -1;
+        }
+    }
+    done(best.0, best.1, count.get())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vehicle::Vehicle;
+
+    fn pt() -> Powertrain {
+        Vehicle::load("thesis-ch5").expect("preset").powertrain.expect("thesis-ch5 has a powertrain")
+    }
+
+    /// Corridor on a 10 m grid from (s, lo, hi, grade) breakpoints, linear in between.
+    fn corridor(len_m: f64, lo: impl Fn(f64) -> f64, hi: impl Fn(f64) -> f64, grade: impl Fn(f64) -> f64) -> Corridor {
+        let n = (len_m / 10.0).round() as usize + 1;
+        let s: Vec<f64> = (0..n).map(|i| i as f64 * 10.0).collect();
+        Corridor {
+            v_ref_mps: s.iter().map(|&x| 0.5 * (lo(x) + hi(x))).collect(),
+            v_lo_mps: s.iter().map(|&x| lo(x)).collect(),
+            v_hi_mps: s.iter().map(|&x| hi(x)).collect(),
+            grade: s.iter().map(|&x| grade(x)).collect(),
+            alt_m: vec![0.0; n],
+            section: vec![0; n],
+            s_m: s,
+        }
+    }
+
+    fn assert_inside(c: &Corridor, sol: &DpSolution) {
+        for p in &sol.trajectory {
+            let lo = lerp_at(&c.s_m, &c.v_lo_mps, p.s_m);
+            let hi = lerp_at(&c.s_m, &c.v_hi_mps, p.s_m);
+            // Between stages the corridor is linear in s while the grid bounds are rounded to ∆v.
+            assert!(p.v_mps >= lo - 1e-6 && p.v_mps <= hi + 1e-6, "left corridor at s = {} m: v = {} not in [{lo}, {hi}]", p.s_m, p.v_mps);
+        }
+    }
+
+    #[test]
+    fn settings_are_validated() {
+        let p = pt();
+        let c = corridor(100.0, |_| 10.0, |_| 12.0, |_| 0.0);
+        for bad in [
+            DpSettings { ds_m: -1.0, ..Default::default() },
+            DpSettings { dv_mps: 0.0, ..Default::default() },
+            DpSettings { beta_gps: f64::NAN, ..Default::default() },
+            DpSettings { max_gear_step: 0, ..Default::default() },
+        ] {
+            assert!(DpSolver::new(&c, &p, bad).is_err());
+        }
+        let empty = corridor(100.0, |s| if s > 40.0 { 13.0 } else { 10.0 }, |_| 12.0, |_| 0.0);
+        let err = DpSolver::new(&empty, &p, DpSettings::default()).unwrap_err().to_string();
+        assert!(err.contains("empty at s = 50"), "{err}");
+        let one = Corridor { s_m: vec![0.0], v_lo_mps: vec![1.0], v_hi_mps: vec![2.0], grade: vec![0.0], ..Default::default() };
+        assert!(DpSolver::new(&one, &p, DpSettings::default()).is_err());
+    }
+
+    #[test]
+    fn grid_is_restricted_to_the_corridor() {
+        let p = pt();
+        let c = corridor(30.0, |_| 2.7778, |s| if s < 5.0 || s > 25.0 { 2.7778 } else { 3.33 }, |_| 0.0);
+        let solver = DpSolver::new(&c, &p, DpSettings::default()).unwrap();
+        let grid = solver.grid();
+        assert_eq!(grid.len(), 4);
+        // A pinned stop speed that is no multiple of ∆v is a single grid point.
+        assert_eq!(grid[0].1, vec![2.7778]);
+        let speeds: Vec<f64> = grid[1].1.iter().map(|v| (v * 10.0).round() / 10.0).collect();
+        assert_eq!(speeds, vec![2.8, 2.9, 3.0, 3.1, 3.2, 3.3]);
+    }
+
+    /// Constant cruise on a flat road in a corridor pinned to one speed: the DP cost is the
+    /// closed form Σ (ṁ_f(ω, T_fw) + β) ∆s / v of the best gear.
+    #[test]
+    fn constant_cruise_matches_closed_form() {
+        let p = pt();
+        let v = 20.0;
+        let beta = 0.7;
+        let c = corridor(500.0, |_| v, |_| v, |_| 0.0);
+        let settings = DpSettings { beta_gps: beta, ..Default::default() };
+        let sol = DpSolver::new(&c, &p, settings).unwrap().solve();
+        assert_eq!(sol.status, DpStatus::Solved);
+        let f_env = p.env_force_n(v, 0.0);
+        let best = (1..=p.n_gears())
+            .filter(|&g| p.gear_feasible(g, v))
+            .filter_map(|g| {
+                let w = p.engine_speed_radps(g, v);
+                let t_fw = p.flywheel_torque_for_wheel_nm(g, w, -f_env * p.wheel_radius_m());
+                if t_fw > p.max_flywheel_torque_nm(w) {
+                    return None;
+                }
+                p.fuel_rate_gps(w, t_fw)
+            })
+            .fold(f64::MAX, f64::min);
+        let want = (best + beta) * 500.0 / v;
+        assert!((sol.dp_cost - want).abs() < 1e-9 * want, "dp {} closed form {want}", sol.dp_cost);
+        assert!((sol.forward_cost() - want).abs() < 1e-9 * want);
+        assert!((sol.trip_time_s - 25.0).abs() < 1e-9);
+        assert_eq!(sol.gear_changes(), 0);
+    }
+
+    /// Same-gear transitions only: the DP equals an exhaustive search over every speed sequence
+    /// on the same grid and every (constant) gear.
+    #[test]
+    fn matches_exhaustive_search_same_gear() {
+        let p = pt();
+        let c = corridor(50.0, |s| 8.0 + 0.01 * s, |s| 10.0 + 0.01 * s, |s| if s < 25.0 { 0.02 } else { -0.01 });
+        let settings = DpSettings {
+            dv_mps: 0.5,
+            beta_gps: 1.5,
+            allow_gear_coasting: false,
+            allow_gear_change: false,
+            allow_neutral: false,
+            ..Default::default()
+        };
+        let solver = DpSolver::new(&c, &p, settings.clone()).unwrap();
+        let sol = solver.solve();
+        let grid = solver.grid();
+        // Independent transition cost (5.14, 5.18, 5.21).
+        let step_cost = |g: usize, k: usize, v: f64, vn: f64| -> Option<f64> {
+            if !p.gear_feasible(g, v) || !p.gear_feasible(g, vn) {
+                return None;
+            }
+            let grade = c.grade[k];
+            let w = p.engine_speed_radps(g, v);
+            let f = p.mass_kg() * p.mass_factor(g) * (vn * vn - v * v) / 20.0 - p.env_force_n(v, grade);
+            let t_d = p.drag_torque_nm(w);
+            let f_coast = p.wheel_torque_nm(g, w, -t_d) / p.wheel_radius_m();
+            let t = 20.0 / (v + vn);
+            if f < f_coast {
+                return (f_coast - f <= p.max_brake_force_n()).then_some(settings.beta_gps * t);
+            }
+            let t_fw = p.flywheel_torque_for_wheel_nm(g, w, f * p.wheel_radius_m());
+            if t_fw > p.max_flywheel_torque_nm(w) + 1e-9 {
+                return None;
+            }
+            Some((p.fuel_rate_gps(w, t_fw)? + settings.beta_gps) * t)
+        };
+        let mut best = f64::MAX;
+        let n_st = grid.len();
+        for g in 1..=p.n_gears() {
+            // odometer over speed indices
+            let mut idx = vec![0usize; n_st];
+            'outer: loop {
+                let mut cost = 0.0;
+                let mut ok = true;
+                for k in 0..n_st - 1 {
+                    match step_cost(g, k, grid[k].1[idx[k]], grid[k + 1].1[idx[k + 1]]) {
+                        Some(c) => cost += c,
+                        None => {
+                            ok = false;
+                            break;
+                        }
+                    }
+                }
+                if ok {
+                    best = best.min(cost);
+                }
+                for k in 0..n_st {
+                    idx[k] += 1;
+                    if idx[k] < grid[k].1.len() {
+                        continue 'outer;
+                    }
+                    idx[k] = 0;
+                }
+                break;
+            }
+        }
+        assert!(best < f64::MAX);
+        assert!((sol.dp_cost - best).abs() < 1e-9 * best, "dp {} exhaustive {best}", sol.dp_cost);
+        assert!((sol.forward_cost() - best).abs() < 1e-9 * best);
+        assert_inside(&c, &sol);
+    }
+
+    /// A lower bound that asks for more acceleration than the engine has: a status naming
+    /// where, not a panic.
+    #[test]
+    fn infeasible_corridor_reports_where() {
+        let p = pt();
+        let c = corridor(400.0, |s| if s < 200.0 { 5.0 } else { 22.0 }, |s| if s < 190.0 { 6.0 } else { 23.0 }, |_| 0.0);
+        let sol = DpSolver::new(&c, &p, DpSettings::default()).unwrap().solve();
+        match sol.status {
+            DpStatus::Infeasible { at_s_m } => assert!((180.0..=200.0).contains(&at_s_m), "at {at_s_m}"),
+            s => panic!("expected infeasible, got {s:?}"),
+        }
+        assert!(sol.trajectory.is_empty());
+        assert!(sol.dp_cost.is_finite());
+    }
+
+    fn hilly(len: f64) -> Corridor {
+        corridor(
+            len,
+            |s| if s < 600.0 { 15.0 } else { 17.0 },
+            |s| if s < 600.0 { 17.5 } else { 19.5 },
+            |s| 0.03 * (s / 250.0 * std::f64::consts::PI).sin(),
+        )
+    }
+
+    /// With every transition type, the forward pass (stored controls, 5.3.6) reproduces the
+    /// DP's own cost and never leaves the corridor.
+    #[test]
+    fn forward_pass_matches_dp_cost_and_stays_inside() {
+        let p = pt();
+        for neutral in [false, true] {
+            let c = hilly(1500.0);
+            let settings = DpSettings { allow_neutral: neutral, beta_gps: 2.0, ..Default::default() };
+            let sol = DpSolver::new(&c, &p, settings).unwrap().solve();
+            assert_eq!(sol.status, DpStatus::Solved);
+            let rel = (sol.forward_cost() - sol.dp_cost).abs() / sol.dp_cost;
+            assert!(rel < 0.005, "neutral {neutral}: forward {} dp {} ({rel})", sol.forward_cost(), sol.dp_cost);
+            assert_inside(&c, &sol);
+            // times and fuel are monotone, positions increase
+            for w in sol.trajectory.windows(2) {
+                assert!(w[1].s_m > w[0].s_m - 1e-9 && w[1].t_s > w[0].t_s && w[1].fuel_g >= w[0].fuel_g - 1e-12);
+            }
+            if neutral {
+                assert!(sol.distance_share(Mode::CoastNeutral) > 0.0, "downhill stretches invite neutral coasting");
+            } else {
+                assert_eq!(sol.distance_share(Mode::CoastNeutral), 0.0);
+            }
+        }
+    }
+
+    /// Neutral coasting can only help: the optimum with it is never worse.
+    #[test]
+    fn neutral_never_costs_more() {
+        let p = pt();
+        let c = hilly(1200.0);
+        let a = DpSolver::new(&c, &p, DpSettings { allow_neutral: false, ..Default::default() }).unwrap().solve();
+        let b = DpSolver::new(&c, &p, DpSettings { allow_neutral: true, ..Default::default() }).unwrap().solve();
+        assert!(b.dp_cost <= a.dp_cost + 1e-9, "{} > {}", b.dp_cost, a.dp_cost);
+    }
+
+    #[test]
+    fn parallel_equals_sequential() {
+        let p = pt();
+        let c = hilly(800.0);
+        let s1 = DpSettings { allow_neutral: true, ..Default::default() };
+        let s2 = DpSettings { parallel: false, ..s1.clone() };
+        let a = DpSolver::new(&c, &p, s1).unwrap().solve();
+        let b = DpSolver::new(&c, &p, s2).unwrap().solve();
+        assert_eq!(a.dp_cost, b.dp_cost);
+        assert_eq!(a.trajectory, b.trajectory);
+    }
+
+    /// Grid convergence on a short stretch: halving ∆v and ∆s moves fuel and time < 0.5 %.
+    #[test]
+    fn grid_convergence_short_stretch() {
+        let p = pt();
+        let c = hilly(1000.0);
+        let base = DpSettings { allow_neutral: true, beta_gps: 2.0, ..Default::default() };
+        let fine = DpSettings { ds_m: 5.0, dv_mps: 0.05, ..base.clone() };
+        let a = DpSolver::new(&c, &p, base).unwrap().solve();
+        let b = DpSolver::new(&c, &p, fine).unwrap().solve();
+        let df = (a.fuel_g - b.fuel_g).abs() / b.fuel_g;
+        let dt = (a.trip_time_s - b.trip_time_s).abs() / b.trip_time_s;
+        assert!(df < 0.005 && dt < 0.005, "fuel {} vs {} ({df}), time {} vs {} ({dt})", a.fuel_g, b.fuel_g, a.trip_time_s, b.trip_time_s);
+    }
+
+    #[test]
+    fn beta_calibration_hits_target_time() {
+        let p = pt();
+        let c = hilly(1500.0);
+        let solver = DpSolver::new(&c, &p, DpSettings { allow_neutral: true, ..Default::default() }).unwrap();
+        let slow = solver.solve_with_beta(0.0).trip_time_s;
+        let fast = solver.solve_with_beta(50.0).trip_time_s;
+        assert!(fast < slow);
+        let target = 0.6 * slow + 0.4 * fast;
+        let (sol, cal) = calibrate_beta(&solver, target, 1.0, 1e-3, 40);
+        assert!(cal.converged, "{cal:?}");
+        assert!((sol.trip_time_s - target).abs() <= 1e-3 * target);
+        assert_eq!(cal.beta_gps, sol.beta_gps);
+    }
+}
