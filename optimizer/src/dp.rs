@@ -103,6 +103,12 @@ pub struct DpSettings {
     pub end_speed_mps: Option<f64>,
     /// Evaluate the states of a stage in parallel (rayon).
     pub parallel: bool,
+    /// Fuel map pre-sampling for the backward pass: at every grid speed and gear (fixed ω) the
+    /// fuel flow is tabulated at this many torque intervals between −T_d(ω) and T_max(ω) and
+    /// interpolated linearly (the map itself is piecewise linear over its triangles, so the
+    /// error is confined to the few intervals holding a kink). 0 = call the map every time.
+    /// The forward pass always uses the map itself.
+    pub fuel_table_points: usize,
 }
 
 impl Default for DpSettings {
@@ -117,6 +123,7 @@ impl Default for DpSettings {
             max_gear_step: 99,
             end_speed_mps: None,
             parallel: true,
+            fuel_table_points: 256,
         }
     }
 }
@@ -368,6 +375,19 @@ pub struct DpSolver<'a> {
     idle_fuel: f64,
     tau: f64,
     max_brake: f64,
+    fuel_table: Option<FuelTable>,
+}
+
+/// Fuel flow pre-sampled over torque at every (grid speed, gear), see
+/// [`DpSettings::fuel_table_points`].
+#[derive(Debug)]
+struct FuelTable {
+    n_speeds: usize,
+    m: usize,
+    /// Per row (speed index · (G+1) + gear): lowest torque, torque step; `step <= 0`: unusable.
+    lo: Vec<f64>,
+    step: Vec<f64>,
+    vals: Vec<f64>,
 }
 
 /// Cost-to-go tables of one solve.
@@ -471,7 +491,10 @@ impl<'a> DpSolver<'a> {
             return Err(crate::Error::invalid("powertrain", format!("{n_gears} gears")));
         }
         let cm = (0..=n_gears).map(|g| powertrain.mass_factor(g)).collect();
+        let v_max = stages.iter().map(|st| st.top(dv)).fold(0.0, f64::max);
+        let fuel_table = (settings.fuel_table_points > 0).then(|| FuelTable::build(powertrain, n_gears, dv, v_max, settings.fuel_table_points));
         Ok(DpSolver {
+            fuel_table,
             pt: powertrain,
             n_gears,
             cm,
@@ -548,6 +571,7 @@ impl<'a> DpSolver<'a> {
             f_coast: self.pt.wheel_torque_nm(g, omega, -t_d) / self.rw,
             t_max: self.pt.max_flywheel_torque_nm(omega),
             m_cm: self.mass * self.cm[g],
+            row: None,
         })
     }
 
@@ -570,7 +594,12 @@ impl<'a> DpSolver<'a> {
         if t_fw > c.t_max + 1e-9 {
             return Err(true);
         }
-        let rate = self.pt.fuel_rate_gps(c.omega, t_fw.max(-c.t_d)).ok_or(false)?;
+        let t_fw = t_fw.max(-c.t_d);
+        let rate = match c.row {
+            Some(row) => self.fuel_table.as_ref().and_then(|ft| ft.fuel(row, t_fw)),
+            None => self.pt.fuel_rate_gps(c.omega, t_fw),
+        }
+        .ok_or(false)?;
         Ok(Step { fuel_g: rate * time_s, time_s, v_end: v_target, omega: c.omega, t_fw, brake_n: 0.0, mode: Mode::Drive })
     }
 
@@ -761,7 +790,8 @@ impl<'a> DpSolver<'a> {
             return best;
         }
         if g >= 1 {
-            let Some(ctx) = self.drive_ctx(g, v, d, st.grade) else { return best };
+            let Some(mut ctx) = self.drive_ctx(g, v, d, st.grade) else { return best };
+            ctx.row = self.fuel_table.as_ref().and_then(|ft| ft.row(ng, dv, g, v));
             for jj in 0..nx.n {
                 let jn = j_next[jj * ng + g];
                 if jn >= FEASIBLE_LIMIT {
@@ -1135,6 +1165,67 @@ struct DriveCtx {
     f_coast: f64,
     t_max: f64,
     m_cm: f64,
+    /// Fuel table row (backward pass only).
+    row: Option<usize>,
+}
+
+impl FuelTable {
+    fn build(pt: &Powertrain, n_gears: usize, dv: f64, v_max: f64, m: usize) -> FuelTable {
+        let ng = n_gears + 1;
+        let n_speeds = (v_max / dv).ceil() as usize + 2;
+        let mut lo = vec![0.0; n_speeds * ng];
+        let mut step = vec![0.0; n_speeds * ng];
+        let mut vals = vec![0.0; n_speeds * ng * (m + 1)];
+        let rows: Vec<(usize, f64, f64, Vec<f64>)> = (0..n_speeds * ng)
+            .into_par_iter()
+            .filter_map(|row| {
+                let (j, g) = (row / ng, row % ng);
+                let v = j as f64 * dv;
+                if g == 0 || !pt.gear_feasible(g, v) {
+                    return None;
+                }
+                let w = pt.engine_speed_radps(g, v);
+                let (a, b) = (-pt.drag_torque_nm(w), pt.max_flywheel_torque_nm(w));
+                if !(b > a) {
+                    return None;
+                }
+                let h = (b - a) / m as f64;
+                let mut out = Vec::with_capacity(m + 1);
+                for i in 0..=m {
+                    let t = if i == m { b } else { a + i as f64 * h };
+                    out.push(pt.fuel_rate_gps(w, t)?);
+                }
+                Some((row, a, h, out))
+            })
+            .collect();
+        for (row, a, h, out) in rows {
+            lo[row] = a;
+            step[row] = h;
+            vals[row * (m + 1)..(row + 1) * (m + 1)].copy_from_slice(&out);
+        }
+        FuelTable { n_speeds, m, lo, step, vals }
+    }
+
+    /// Row of a grid speed v = j ∆v and gear, if tabulated.
+    fn row(&self, ng: usize, dv: f64, g: usize, v: f64) -> Option<usize> {
+        let j = (v / dv).round();
+        if (j * dv - v).abs() > 1e-9 || j < 0.0 || j as usize >= self.n_speeds {
+            return None;
+        }
+        let row = j as usize * ng + g;
+        (self.step[row] > 0.0).then_some(row)
+    }
+
+    fn fuel(&self, row: usize, t: f64) -> Option<f64> {
+        let x = (t - self.lo[row]) / self.step[row];
+        if !(x >= -1e-9 && x <= self.m as f64 + 1e-9) {
+            return None;
+        }
+        let i = (x.floor().max(0.0) as usize).min(self.m - 1);
+        let w = (x - i as f64).clamp(0.0, 1.0);
+        let v = &self.vals[row * (self.m + 1) + i..];
+        Some(v[0] + w * (v[1] - v[0]))
+    }
 }
 
 struct ShiftTables<'t> {
@@ -1349,7 +1440,7 @@ mod tests {
         let v = 20.0;
         let beta = 0.7;
         let c = corridor(500.0, |_| v, |_| v, |_| 0.0);
-        let settings = DpSettings { beta_gps: beta, ..Default::default() };
+        let settings = DpSettings { beta_gps: beta, fuel_table_points: 0, ..Default::default() };
         let sol = DpSolver::new(&c, &p, settings).unwrap().solve();
         assert_eq!(sol.status, DpStatus::Solved);
         let f_env = p.env_force_n(v, 0.0);
@@ -1383,6 +1474,7 @@ mod tests {
             allow_gear_coasting: false,
             allow_gear_change: false,
             allow_neutral: false,
+            fuel_table_points: 0,
             ..Default::default()
         };
         let solver = DpSolver::new(&c, &p, settings.clone()).unwrap();
@@ -1501,6 +1593,17 @@ mod tests {
         let a = DpSolver::new(&c, &p, DpSettings { allow_neutral: false, ..Default::default() }).unwrap().solve();
         let b = DpSolver::new(&c, &p, DpSettings { allow_neutral: true, ..Default::default() }).unwrap().solve();
         assert!(b.dp_cost <= a.dp_cost + 1e-9, "{} > {}", b.dp_cost, a.dp_cost);
+    }
+
+    /// The pre-sampled fuel table changes the optimum by far less than the grid does.
+    #[test]
+    fn fuel_table_agrees_with_the_map() {
+        let p = pt();
+        let c = hilly(1000.0);
+        let exact = DpSolver::new(&c, &p, DpSettings { allow_neutral: true, fuel_table_points: 0, ..Default::default() }).unwrap().solve();
+        let table = DpSolver::new(&c, &p, DpSettings { allow_neutral: true, ..Default::default() }).unwrap().solve();
+        let rel = (exact.dp_cost - table.dp_cost).abs() / exact.dp_cost;
+        assert!(rel < 1e-3, "exact {} table {} ({rel})", exact.dp_cost, table.dp_cost);
     }
 
     #[test]
