@@ -1646,4 +1646,61 @@ mod tests {
         assert!((sol.trip_time_s - target).abs() <= 1e-3 * target);
         assert_eq!(cal.beta_gps, sol.beta_gps);
     }
+    /// The table 5.2 study on the full Urban Delivery cycle (long: run with `--ignored
+    /// --nocapture`); prints the savings table quoted in the README.
+    #[test]
+    #[ignore]
+    fn study_urban_delivery_table_5_2() {
+        use crate::corridor::{CorridorSettings, build_corridor};
+        use crate::cycle::ReferenceCycle;
+        use crate::stats::{DecelBin, DecelTable};
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+        let text = std::fs::read_to_string(root.join("tests/cases/hd-time/expected/deceleration_stats.csv")).unwrap();
+        let bins = text
+            .lines()
+            .skip(1)
+            .filter(|l| !l.is_empty())
+            .map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                DecelBin { bin1: f[0].parse().unwrap(), bin2: f[1].parse().unwrap(), count: f[6].parse().unwrap(), dmu_mps2: f[7].parse().unwrap(), sigma_mps2: f[8].parse().unwrap_or(f64::NAN) }
+            })
+            .collect();
+        let table = DecelTable { bin_width_kmh: 5.0, top_kmh: 90.0, bins };
+        let vehicle = Vehicle::load("thesis-ch5").unwrap();
+        let p = vehicle.powertrain.clone().unwrap();
+        let cycle = ReferenceCycle::from_vdri_file(&root.join("sample-data/cycles/vecto/UrbanDelivery.vdri")).unwrap();
+        let scen = [(1.0, 0.1, false), (2.0, 1.0, false), (4.0, 1.0, false), (2.0, 1.0, true), (4.0, 1.0, true)];
+        let mut bench: Option<DpSolution> = None;
+        let t_all = std::time::Instant::now();
+        for (dv, ns, neutral) in scen {
+            let c = build_corridor(&cycle, &table, &vehicle.force, &CorridorSettings::chapter5(dv, ns).unwrap()).unwrap().corridor;
+            let solver = DpSolver::new(&c, &p, DpSettings { allow_neutral: neutral, ..Default::default() }).unwrap();
+            let t0 = std::time::Instant::now();
+            let (sol, cal) = match &bench {
+                None => (solver.solve(), None),
+                Some(b) => {
+                    let (s, c) = calibrate_beta(&solver, b.trip_time_s, 1.0, 1e-3, 30);
+                    (s, Some(c))
+                }
+            };
+            let el = t0.elapsed().as_secs_f64();
+            if let DpStatus::Infeasible { at_s_m } = sol.status {
+                for i in 0..c.len() {
+                    if (c.s_m[i] - at_s_m).abs() <= 40.0 || i < 3 {
+                        eprintln!("  s {} ref {:.3} lo {:.3} hi {:.3} grade {:.4}", c.s_m[i], c.v_ref_mps[i], c.v_lo_mps[i], c.v_hi_mps[i], c.grade[i]);
+                    }
+                }
+            }
+            let sav = bench.as_ref().map_or(0.0, |b| 100.0 * (1.0 - sol.fuel_g / b.fuel_g));
+            eprintln!(
+                "dv {dv} ns {ns} neutral {neutral}: {:?} fuel {:.1} g time {:.1} s beta {:.3} iters {} terr {:.4} % savings {:.2} % neutral {:.3} gearcoast {:.3} shifts {} dp {:.1} fwd {:.1} reopt {} states {} first solve {:.2} s total {el:.1} s",
+                sol.status, sol.fuel_g, sol.trip_time_s, sol.beta_gps, cal.as_ref().map_or(1, |c| c.iterations), 100.0 * cal.as_ref().map_or(0.0, |c| c.time_error_rel), sav,
+                sol.distance_share(Mode::CoastNeutral), sol.distance_share(Mode::CoastGear), sol.gear_changes(), sol.dp_cost, sol.forward_cost(), sol.n_reoptimised, sol.n_states, sol.solve_time_s
+            );
+            if bench.is_none() {
+                bench = Some(sol);
+            }
+        }
+        eprintln!("study {:.1} s", t_all.elapsed().as_secs_f64());
+    }
 }
