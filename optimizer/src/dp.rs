@@ -1673,7 +1673,11 @@ mod tests {
         let mut bench: Option<DpSolution> = None;
         let t_all = std::time::Instant::now();
         for (dv, ns, neutral) in scen {
-            let c = build_corridor(&cycle, &table, &vehicle.force, &CorridorSettings::chapter5(dv, ns).unwrap()).unwrap().corridor;
+            // DP_STOP_KMH overrides the chapter 5 stop speed of 10 km/h (see README: with the
+            // thesis-ch5 preset's 2100 rpm limit no gear spans the 10 km/h starts and stops).
+            let stop = std::env::var("DP_STOP_KMH").ok().and_then(|v| v.parse().ok()).unwrap_or(10.0);
+            let cs = CorridorSettings { stop_speed_kmh: stop, ..CorridorSettings::chapter5(dv, ns).unwrap() };
+            let c = build_corridor(&cycle, &table, &vehicle.force, &cs).unwrap().corridor;
             let solver = DpSolver::new(&c, &p, DpSettings { allow_neutral: neutral, ..Default::default() }).unwrap();
             let t0 = std::time::Instant::now();
             let (sol, cal) = match &bench {
