@@ -147,59 +147,12 @@ pub const FILTERED: Table = Table {
         col("speed_mps", Float64, "m/s", "Resampled (unfiltered) speed."),
         col("speed_filtered_mps", Float64, "m/s", "Filtered speed (equal to speed_mps when the segment was used unfiltered)."),
         col("filtered", Bool, "", "false when the cut-off was at or above the segment's Nyquist frequency."),
-/// Optimal trajectory of `corridor optimize dp` (thesis chapter 5), one row per stage (and per
-/// gear-change end between stages); quantities hold from the row to the next.
-pub const DP_TRAJECTORY: Table = Table {
-    name: "dp_trajectory",
-    version: 1,
-    doc: "Fuel-optimal speed, gear and mode over distance from the chapter 5 DP (`<scenario>/trajectory.parquet`).",
-    columns: &[
-        col("s_m", Float64, "m", "Position."),
-        col("t_s", Float64, "s", "Time since the start."),
-        col("v_mps", Float64, "m/s", "Speed."),
-        col("gear", UInt32, "-", "Engaged gear, 0 = neutral (during a shift: the gear being left)."),
-        col("mode", Utf8, "", "drive | brake | coast_gear | coast_neutral | shift | end, until the next row."),
-        col("engine_speed_rpm", Float64, "rpm", "Engine speed (idle in neutral)."),
-        col("engine_speed_radps", Float64, "rad/s", "Engine speed."),
-        col("flywheel_torque_nm", Float64, "N·m", "Flywheel torque T_fw (−T_d when coasting with gear, 0 in neutral and shifts)."),
-        col("brake_force_n", Float64, "N", "Service brake force (≥ 0)."),
-        col("fuel_rate_gps", Float64, "g/s", "Fuel flow until the next row."),
-        col("fuel_g", Float64, "g", "Cumulative fuel from the start."),
-    ],
-};
-
-/// Savings table of `corridor optimize dp` (thesis table 5.2 and figure 5.8), one row per scenario.
-pub const DP_SAVINGS: Table = Table {
-    name: "dp_savings",
-    version: 1,
-    doc: "Fuel of each corridor scenario at the benchmark's trip time (`savings.parquet`).",
-    columns: &[
-        col("dv_kmh", Float64, "km/h", "Corridor half width v∆ on constant-speed sections."),
-        col("nsigma", Float64, "-", "Allowed standard deviations nΣ of the deceleration rate."),
-        col("neutral", Bool, "", "Coasting in neutral allowed."),
-        col("benchmark", Bool, "", "This row is the benchmark (β fixed, others match its trip time)."),
-        col("status", Utf8, "", "solved | infeasible | time_not_matched."),
-        col("infeasible_at_m", Float64, "m", "Where the corridor cannot be followed (NaN when solved)."),
-        col("fuel_g", Float64, "g", "Fuel of the DP's forward pass."),
-        col("fuel_l_per_100km", Float64, "l/100km", "Fuel per distance (diesel 832 g/l)."),
-        col("trip_time_s", Float64, "s", "Trip time."),
-        col("distance_m", Float64, "m", "Distance."),
-        col("beta", Float64, "g/s", "Time weight β of Σ m_f + β t."),
-        col("beta_iterations", UInt32, "-", "DP solves of the β search (1 for the benchmark)."),
-        col("time_error_pct", Float64, "%", "Trip time error against the benchmark."),
-        col("savings_pct", Float64, "%", "Fuel saved against the benchmark."),
-        col("dp_cost", Float64, "g", "The DP's own optimal cost J_0 = Σ m_f + β t."),
-        col("neutral_share", Float64, "-", "Share of distance coasting in neutral."),
-        col("gear_coast_share", Float64, "-", "Share of distance coasting with gear (no fuel)."),
-        col("gear_changes", UInt32, "-", "Number of gear changes (incl. engaging from neutral)."),
-        col("solve_time_s", Float64, "s", "Wall-clock time of all DP solves of the row (incl. the β search)."),
-        col("n_states", UInt64, "-", "DP states (stages × speeds × gears incl. neutral)."),
     ],
 };
 
 /// Every table in the project, in flow order (for TABLES.md).
 pub fn all_tables() -> Vec<&'static Table> {
-    vec![&FLEET_LOG, &FILTERED, &DECELERATIONS, &DECELERATION_STATS, &DP_TRAJECTORY, &DP_SAVINGS]
+    vec![&FLEET_LOG, &FILTERED, &DECELERATIONS, &DECELERATION_STATS]
 }
 
 /// Renders TABLES.md.

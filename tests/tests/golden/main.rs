@@ -6,4 +6,3 @@ mod fixtures;
 mod merge_prop;
 mod stats;
 mod util;
-mod dp;
