@@ -52,12 +52,25 @@
 //! less than the fuel-cut engine drag it brakes. Stops: the vehicle brakes to 0 at the stop
 //! and waits the stop time idling in neutral.
 //!
-//! Gear rule (when the plan gives no gear): neutral at standstill; gear 1 with a slipping
-//! clutch below the speed where gear 1 reaches ω_min; otherwise the highest feasible gear
-//! (5.12) that delivers the step's wheel torque with a torque reserve (default 20 %, as
-//! VECTO's `TqReserve`); if none can, the feasible gear with the largest wheel force. The
-//! current gear is kept while it is feasible and delivers the torque unless a higher gear
-//! also does with the reserve. Decelerating below the gear-1 speed: neutral.
+//! Gear rule ([`GearRule`], when the plan gives no gear):
+//! - standstill: neutral, clutch open, engine idling;
+//! - start: the highest gear that gives `start_accel_mps2` (1.0) at ω_min with the torque
+//!   reserve; the clutch slips (engine at ω_min, loss booked as `clutch`) until the gear
+//!   reaches ω_min;
+//! - moving: candidates are the gears feasible at the current speed (5.12), not above ω_max at
+//!   the speed extrapolated by the last step's gain and, for a change, still within ω_min..ω_max
+//!   after τ_g of rolling against the road loads. The current gear is kept while it delivers
+//!   the step's wheel torque; after `min_time_in_gear_s` (3 s) it is upshifted to the highest
+//!   gear that holds the current speed and reaches the target with the torque reserve
+//!   (`torque_reserve`, 20 %, VECTO's TqReserve). Otherwise the highest gear that delivers with
+//!   the reserve, or without it; else full power: keep the gear while it holds the speed and
+//!   upshift when a higher gear gives ≥ 98 % of its wheel force (in the power-limited range all
+//!   gears give about P/v), or take the highest gear within 5 % of the largest wheel force;
+//! - decelerating below gear 1's ω_min speed: neutral.
+//!
+//! A shift that would roll the truck to a stop (steep climb) ends early: the clutch closes and
+//! the step is driven in the new gear. A vehicle that rolls out before a node while arriving at
+//! a stop (target < 1 m/s) creeps on to it; the missing energy is booked as traction.
 
 use crate::cycle::ReferenceCycle;
 use crate::stats::DecelTable;
@@ -116,11 +129,15 @@ impl DecelRule {
 pub struct GearRule {
     /// Torque reserve required of a gear to pick it (fraction of T_max), default 0.2.
     pub torque_reserve: f64,
+    /// No upshift before this time after the last gear change, s (default 3).
+    pub min_time_in_gear_s: f64,
+    /// Acceleration the start gear must give from standstill with the reserve, m/s² (1.0).
+    pub start_accel_mps2: f64,
 }
 
 impl Default for GearRule {
     fn default() -> Self {
-        GearRule { torque_reserve: 0.2 }
+        GearRule { torque_reserve: 0.2, min_time_in_gear_s: 3.0, start_accel_mps2: 1.0 }
     }
 }
 
@@ -134,14 +151,11 @@ pub struct SimSettings {
     pub decel: DecelRule,
     /// Gear rule.
     pub gears: GearRule,
-    /// Target speed between two stops that have no positive reference speed between them,
-    /// km/h (default 10).
-    pub stop_gap_speed_kmh: f64,
 }
 
 impl Default for SimSettings {
     fn default() -> Self {
-        SimSettings { ds_m: 1.0, decel: DecelRule::default(), gears: GearRule::default(), stop_gap_speed_kmh: 10.0 }
+        SimSettings { ds_m: 1.0, decel: DecelRule::default(), gears: GearRule::default() }
     }
 }
 
@@ -157,9 +171,6 @@ impl SimSettings {
         };
         if !(r.is_finite() && r > 0.0) {
             return Err(crate::Error::invalid("decel", format!("rate must be > 0, got {r}")));
-        }
-        if !(self.stop_gap_speed_kmh.is_finite() && self.stop_gap_speed_kmh > 0.0) {
-            return Err(crate::Error::invalid("stop_gap_speed_kmh", "must be > 0"));
         }
         if !(0.0..1.0).contains(&self.gears.torque_reserve) {
             return Err(crate::Error::invalid("gears.torque_reserve", "must be in [0, 1)"));
@@ -246,8 +257,8 @@ pub struct SimTotals {
     pub gear_change_fuel_g: f64,
     pub n_gear_changes: usize,
     pub energy_j: EnergyJ,
-    /// Largest |target − simulated| speed at a node, m/s (where the truck could not follow).
-    pub max_speed_deficit_mps: f64,
+    /// Largest speed above the target at a node, m/s (> 0 only where the brakes saturate).
+    pub max_speed_above_target_mps: f64,
     /// Steps whose operating point was outside the fuel map (a planned gear outside
     /// ω_min..ω_max); their fuel is taken at the nearest map speed.
     pub off_map_steps: usize,
@@ -301,7 +312,9 @@ pub struct SimResult {
 /// uniform grid of `settings.ds_m`, stops pinned to 0 with their stop times, and a
 /// constant-deceleration envelope ahead of every drop and stop (see the module docs).
 ///
-/// The cycle's entry i holds from `s_m[i]` to `s_m[i+1]`; the last entry marks the end.
+/// Row semantics are those of [`ReferenceCycle`]: row i holds from `s_m[i]` to `s_m[i+1]`; a
+/// row with zero speed is a stop at its point (snapped to the nearest grid node, stop times of
+/// rows that snap together added), after which the next positive target speed holds.
 pub fn reference_plan(cycle: &ReferenceCycle, settings: &SimSettings) -> crate::Result<SpeedPlan> {
     settings.validate()?;
     let n = cycle.s_m.len();
@@ -316,26 +329,10 @@ pub fn reference_plan(cycle: &ReferenceCycle, settings: &SimSettings) -> crate::
     let steps = (len / settings.ds_m).round().max(1.0) as usize;
     let ds = len / steps as f64;
     let s: Vec<f64> = (0..=steps).map(|k| s0 + ds * k as f64).collect();
-    // Speed that holds on segment i. Zero-speed entries are stop points, not segments: after a
-    // stop the target is the next positive speed ahead; if another stop with a stop time comes
-    // first (refuse collection: stops 20-40 m apart), the stop-gap speed.
-    let gap = crate::kmh_to_mps(settings.stop_gap_speed_kmh);
-    let seg_speed: Vec<f64> = (0..n)
-        .map(|i| {
-            if cycle.v_ref_mps[i] > 0.0 {
-                return cycle.v_ref_mps[i];
-            }
-            for j in i + 1..n {
-                if cycle.v_ref_mps[j] > 0.0 {
-                    return cycle.v_ref_mps[j];
-                }
-                if cycle.stop_s[j] > 0.0 || j == n - 1 {
-                    return gap;
-                }
-            }
-            gap
-        })
-        .collect();
+    // Speed that holds on segment i (the `cycle` row semantics): a zero-speed row is a stop at
+    // its point, after which the next positive target speed of the cycle holds.
+    let seg_speed: Vec<f64> =
+        (0..n).map(|i| cycle.v_ref_mps[i..].iter().copied().find(|&v| v > 0.0).unwrap_or(0.0)).collect();
     // segment of the cycle that holds at position x (x in [s_i, s_i+1))
     let seg = |x: f64| cycle.s_m.partition_point(|&si| si <= x).saturating_sub(1).min(n - 2);
     let mut v: Vec<f64> = vec![0.0; steps + 1];
@@ -351,7 +348,7 @@ pub fn reference_plan(cycle: &ReferenceCycle, settings: &SimSettings) -> crate::
         }
     }
     for i in 0..n {
-        if cycle.stop_s[i] > 0.0 {
+        if cycle.v_ref_mps[i] == 0.0 {
             let k = (((cycle.s_m[i] - s0) / ds).round() as usize).min(steps);
             v[k] = 0.0;
             stop[k] += cycle.stop_s[i];
@@ -412,9 +409,18 @@ struct Sim<'a> {
     omega: f64,
     /// remaining shift time, s (> 0: in a shift phase)
     shift_left_s: f64,
+    /// time since the last gear change, s
+    since_shift_s: f64,
+    /// speed at the previous node
+    v_prev: f64,
+    /// keep the current gear for this step (retry after a shift that would stall)
+    hold_gear: bool,
     deficit: f64,
     off_map_steps: usize,
 }
+
+/// Below this target speed a vehicle that rolls out before the node creeps on to it, m/s.
+const CREEP_MPS: f64 = 1.0;
 
 /// Controls and bookkeeping of one step, computed for a given mean speed.
 #[derive(Debug, Clone, Copy, Default)]
@@ -433,7 +439,6 @@ struct Step {
     w_clutch: f64,
     e_next: f64,
     v_next: f64,
-    omega_s: f64,
     fuel_gps: f64,
     omega_end: f64,
     off_map: bool,
@@ -471,6 +476,9 @@ impl<'a> Sim<'a> {
             gear: 0,
             omega,
             shift_left_s: 0.0,
+            since_shift_s: f64::INFINITY,
+            hold_gear: false,
+            v_prev: 0.0,
             deficit: 0.0,
             off_map_steps: 0,
         }
@@ -545,14 +553,16 @@ impl<'a> Sim<'a> {
             self.omega = if g == 0 { p.idle_speed_radps() } else { p.engine_speed_radps(g, self.v).max(p.min_speed_radps()) };
         }
         for k in 0..n {
+            // at standstill the clutch is open and the engine idles
+            if self.v == 0.0 && self.gear != 0 {
+                self.gear = 0;
+                self.shift_left_s = 0.0;
+                if let Some(p) = self.pt {
+                    self.set_engine_speed(p.idle_speed_radps());
+                }
+            }
             // wait at a stop
             if self.v == 0.0 && self.plan.stop_s[k] > 0.0 {
-                if self.gear != 0 {
-                    self.gear = 0;
-                    if let Some(p) = self.pt {
-                        self.set_engine_speed(p.idle_speed_radps());
-                    }
-                }
                 let dt = self.plan.stop_s[k];
                 self.idle(dt);
                 self.t += dt;
@@ -567,9 +577,21 @@ impl<'a> Sim<'a> {
             let target = self.plan.v_mps[k + 1].max(0.0);
             let (st, mode) = match self.pt {
                 None => (self.force_step(ds, grade, target), Mode::Force),
-                Some(p) => self.powertrain_step(p, k, ds, grade, target),
+                Some(p) => {
+                    let (st, mode) = self.powertrain_step(p, k, ds, grade, target);
+                    if mode == Mode::Shift && !(st.e_next > 0.0) {
+                        // rolling out during the shift would stop the truck: the clutch closes now
+                        self.shift_left_s = 0.0;
+                        self.hold_gear = true;
+                        let r = self.powertrain_step(p, k, ds, grade, target);
+                        self.hold_gear = false;
+                        r
+                    } else {
+                        (st, mode)
+                    }
+                }
             };
-            if !(st.e_next >= 0.0) {
+            if !(st.e_next >= 0.0) || (st.v_next == 0.0 && target >= CREEP_MPS) {
                 let st = Step { e_next: 0.0, ..st };
                 self.record(k, &st, mode);
                 return SimStatus::Stalled { at_s_m: self.plan.s_m[k] };
@@ -606,12 +628,14 @@ impl<'a> Sim<'a> {
             }
             self.t += dt;
             self.alt += ds * grade.atan().sin();
+            self.v_prev = self.v;
             self.v = v_next;
             self.omega = st.omega_end;
             if mode == Mode::Shift {
                 self.shift_left_s -= dt;
             }
-            self.deficit = self.deficit.max((self.v - target).abs());
+            self.since_shift_s += dt;
+            self.deficit = self.deficit.max(self.v - target);
         }
         SimStatus::Completed
     }
@@ -651,8 +675,20 @@ impl<'a> Sim<'a> {
         st.w_brake = w_brake;
         st.f_b = w_brake / ds;
         st.f_w = w_wheel / ds;
+        // Rolling out to a stop before the node: when arriving at (nearly) zero speed the driver
+        // creeps the last bit; the missing energy is booked as traction so the state stays exact.
+        let e_zero = e_of_v(0.0);
+        if e_next < e_zero && target < CREEP_MPS {
+            st.w_fw += e_zero - e_next;
+            st.f_w = (st.w_fw - st.w_gb - st.w_ax - st.w_clutch) / ds;
+            e_next = e_zero;
+        }
         st.e_next = e_next;
-        st.v_next = if e_next > 0.0 { v_of_e(e_next) } else { 0.0 };
+        st.v_next = if e_next > e_zero { v_of_e(e_next) } else { 0.0 };
+        if w_brake > 0.0 && e_next <= e_target {
+            // braked exactly to the target
+            st.v_next = target;
+        }
         st
     }
 
@@ -683,55 +719,98 @@ impl<'a> Sim<'a> {
     /// Chooses the gear for a step by the documented rule.
     fn choose_gear(&self, p: &Powertrain, ds: f64, grade: f64, target: f64) -> usize {
         let v = self.v;
+        let r_w = p.wheel_radius_m();
+        let (w_air, w_roll, w_grade) = self.env_work(ds, grade, v);
+        // still launching (clutch slipping in the start gear): keep it
+        if self.gear >= 1 && p.engine_speed_radps(self.gear, v) < p.min_speed_radps() && target > v {
+            return self.gear;
+        }
         if v < Self::launch_speed(p) {
-            return if target > v { 1 } else { 0 };
+            if target <= v {
+                return 0;
+            }
+            // start gear: the highest gear that gives the start acceleration with the reserve
+            // at ω_min (VECTO's StartAcc / StartTqReserve idea)
+            let need = (w_air + w_roll + w_grade) / ds + self.m_eff() * self.rule.start_accel_mps2;
+            let w = p.min_speed_radps();
+            return (1..=p.n_gears())
+                .rev()
+                .find(|&g| p.wheel_torque_nm(g, w, (1.0 - self.rule.torque_reserve) * p.max_flywheel_torque_nm(w)) / r_w >= need)
+                .unwrap_or(1);
         }
-        let v_s = 0.5 * (v + target);
-        let (w_air, w_roll, w_grade) = self.env_work(ds, grade, v_s);
-        // wheel torque for the target, ignoring the c_m difference between gears
-        let need_e = 0.5 * self.m_eff() * (target * target - v * v) + w_air + w_roll + w_grade;
-        let t_w = need_e / ds * p.wheel_radius_m();
-        let delivers = |g: usize, reserve: f64| {
-            let w = p.engine_speed_radps(g, v_s);
-            let t = p.flywheel_torque_for_wheel_nm(g, w, t_w);
-            t <= (1.0 - reserve) * p.max_flywheel_torque_nm(w)
+        // wheel torque to hold the current speed, and to reach the target (ignoring the c_m
+        // difference between gears)
+        let t_hold = (w_air + w_roll + w_grade) / ds * r_w;
+        let t_w = (0.5 * self.m_eff() * (target * target - v * v) + w_air + w_roll + w_grade) / ds * r_w;
+        let delivers = |g: usize, t_w: f64, reserve: f64| {
+            let w = p.engine_speed_radps(g, v);
+            p.flywheel_torque_for_wheel_nm(g, w, t_w) <= (1.0 - reserve) * p.max_flywheel_torque_nm(w)
         };
-        let feasible: Vec<usize> = (1..=p.n_gears()).filter(|&g| p.gear_feasible(g, v) && p.gear_feasible(g, v_s)).collect();
+        // speed after a shift of τ_g rolling against the road loads: a new gear must still be
+        // feasible then (or below its range, where the clutch slips)
+        let decel = (w_air + w_roll + w_grade) / ds / self.m_eff();
+        let v_after = (v - decel * p.shift_time_s()).max(0.0);
+        let feasible: Vec<usize> = (1..=p.n_gears())
+            .filter(|&g| {
+                p.gear_feasible(g, v)
+                    && p.engine_speed_radps(g, v + (v - self.v_prev).max(0.0)) <= p.max_speed_radps()
+                    && (g == self.gear || p.engine_speed_radps(g, v_after) <= p.max_speed_radps())
+                    && (g == self.gear || g == 1 || p.engine_speed_radps(g, v_after) >= p.min_speed_radps())
+            })
+            .collect();
         if feasible.is_empty() {
-            return if self.gear >= 1 && self.gear <= p.n_gears() { self.gear } else { 1 };
+            if v_after < Self::launch_speed(p) * 1.5 {
+                return 1;
+            }
+            // faster than the top gear allows (or a gap between gears): the top gear
+            return p.n_gears();
         }
-        let r = self.rule.torque_reserve;
-        let best_up = feasible.iter().rev().copied().find(|&g| delivers(g, r));
-        let cur_ok = self.gear >= 1 && feasible.contains(&self.gear) && delivers(self.gear, 0.0);
-        if cur_ok {
-            return match best_up {
-                Some(g) if g > self.gear => g,
-                _ => self.gear,
-            };
+        let res = self.rule.torque_reserve;
+        let cur = self.gear;
+        if cur >= 1 && feasible.contains(&cur) && delivers(cur, t_w, 0.0) {
+            // upshift only after the minimum time in gear, to a gear that holds the current speed
+            // and reaches the target with the torque reserve
+            if self.since_shift_s >= self.rule.min_time_in_gear_s
+                && let Some(g) = feasible.iter().rev().copied().find(|&g| g > cur && delivers(g, t_w.max(t_hold), res))
+            {
+                return g;
+            }
+            return cur;
         }
-        if let Some(g) = best_up {
+        if let Some(g) = feasible.iter().rev().copied().find(|&g| delivers(g, t_w.max(t_hold), res)) {
             return g;
         }
-        if let Some(g) = feasible.iter().rev().copied().find(|&g| delivers(g, 0.0)) {
+        if let Some(g) = feasible.iter().rev().copied().find(|&g| delivers(g, t_w, 0.0)) {
             return g;
         }
-        // full power: the gear with the largest wheel force
+        // full power: keep the gear while it holds the speed, upshift (after the minimum time in
+        // gear) to the highest gear that gives at least 98 % of its wheel force (in the
+        // power-limited range every gear gives about P/v); when the gear cannot hold the speed,
+        // the highest gear within 5 % of the largest wheel force
         let force = |g: usize| {
-            let w = p.engine_speed_radps(g, v_s);
+            let w = p.engine_speed_radps(g, v);
             p.wheel_torque_nm(g, w, p.max_flywheel_torque_nm(w))
         };
-        let mut best = feasible[0];
-        for &g in &feasible {
-            if force(g) > force(best) * (1.0 + 1e-9) || (g == self.gear && force(g) >= force(best) * 0.98) {
-                best = g;
+        if cur >= 1 && feasible.contains(&cur) && delivers(cur, t_hold, 0.0) {
+            if self.since_shift_s >= self.rule.min_time_in_gear_s
+                && let Some(g) = feasible.iter().rev().copied().find(|&g| g > cur && force(g) >= 0.98 * force(cur))
+            {
+                return g;
             }
+            return cur;
         }
-        best
+        let f_best = feasible.iter().map(|&g| force(g)).fold(f64::MIN, f64::max);
+        let near: Vec<usize> = feasible.iter().copied().filter(|&g| force(g) >= 0.95 * f_best).collect();
+        *near.last().unwrap_or(&feasible[0])
     }
 
     fn powertrain_step(&mut self, p: &'a Powertrain, k: usize, ds: f64, grade: f64, target: f64) -> (Step, Mode) {
+        // a shift phase ends early if the vehicle rolls out below gear 1's launch speed
+        if self.shift_left_s > 0.0 && self.v < Self::launch_speed(p) {
+            self.shift_left_s = 0.0;
+        }
         let planned = self.plan.gear.as_ref().map(|g| g[k]);
-        let want = if self.shift_left_s > 0.0 {
+        let want = if self.shift_left_s > 0.0 || self.hold_gear {
             self.gear
         } else {
             planned.unwrap_or_else(|| self.choose_gear(p, ds, grade, target))
@@ -742,6 +821,7 @@ impl<'a> Sim<'a> {
             let from_launch = self.gear == 1 && want == 1;
             if !from_launch {
                 self.n_shifts += 1;
+                self.since_shift_s = 0.0;
                 let omega_new = if want == 0 {
                     p.idle_speed_radps()
                 } else if p.engine_speed_radps(want, self.v) < p.min_speed_radps() {
@@ -785,7 +865,7 @@ impl<'a> Sim<'a> {
             st = match mode {
                 Mode::Neutral => {
                     let w = p.idle_speed_radps();
-                    let s = Step { mode_gear: 0, omega_s: w, omega_end: w, fuel_gps: p.idle_fuel_rate_gps(), ..Step::default() };
+                    let s = Step { mode_gear: 0, omega_end: w, fuel_gps: p.idle_fuel_rate_gps(), ..Step::default() };
                     self.finish_step(s, e_now, ds, grade, v_s, target, p.max_brake_force_n(), |v| 0.5 * m_eff * v * v + 0.5 * ie * w * w, |e| {
                         (2.0 * (e - 0.5 * ie * w * w).max(0.0) / m_eff).sqrt()
                     })
@@ -810,7 +890,6 @@ impl<'a> Sim<'a> {
                         w_clutch: (w_engine - w_drive).max(0.0),
                         w_gb: t_gb * dtheta,
                         w_ax: t_ax * ds * p.final_drive / p.wheel_radius_m(),
-                        omega_s: w_e,
                         omega_end: w_e,
                         fuel_gps: fuel_at(p, w_e, t_fw).0,
                         ..Step::default()
@@ -843,7 +922,6 @@ impl<'a> Sim<'a> {
                         w_fw: t_fw * dtheta,
                         w_gb: t_gb * dtheta,
                         w_ax: t_ax * ds * p.final_drive / p.wheel_radius_m(),
-                        omega_s: w,
                         fuel_gps: fuel,
                         off_map: off,
                         ..Step::default()
@@ -880,7 +958,7 @@ impl<'a> Sim<'a> {
                 gear_change_fuel_g: self.gc_fuel_g,
                 n_gear_changes: self.n_shifts,
                 energy_j: e,
-                max_speed_deficit_mps: self.deficit,
+                max_speed_above_target_mps: self.deficit,
                 off_map_steps: self.off_map_steps,
             },
             trajectory: self.traj,

@@ -1,20 +1,9 @@
 use super::*;
 use crate::vehicle::Vehicle;
 
-/// Minimal `.vdri` reader for these tests (the product parser lives in `cycle`).
 fn vdri(name: &str) -> ReferenceCycle {
     let path = format!("{}/../sample-data/cycles/vecto/{name}.vdri", env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(&path).unwrap();
-    let mut c = ReferenceCycle { name: name.into(), ..Default::default() };
-    for line in text.trim_start_matches('\u{feff}').lines().skip(1) {
-        let f: Vec<f64> = line.split(',').map(|x| x.trim().parse().unwrap()).collect();
-        c.s_m.push(f[0]);
-        c.v_ref_mps.push(f[1] / 3.6);
-        c.grade.push(f[2] / 100.0);
-        c.stop_s.push(f[3]);
-    }
-    c.alt_m = vec![0.0; c.s_m.len()];
-    c
+    ReferenceCycle::from_vdri_file(std::path::Path::new(&path)).unwrap()
 }
 
 const CYCLES: &[&str] = &["UrbanDelivery", "LongHaul", "RegionalDelivery", "MunicipalUtility", "Construction"];
@@ -30,8 +19,8 @@ fn energy_balance_closes_on_every_vecto_cycle_for_every_preset() {
             let t = &r.totals;
             let e = &t.energy_j;
             eprintln!(
-                "{cycle:>17} {preset:>19}: {:?} {:.0} m {:.0} s fuel {:.0} g {:.2} l/100km shifts {} deficit {:.2} m/s rel.res {:.1e}",
-                r.status, t.distance_m, t.time_s, t.fuel_g, t.fuel_l_per_100km, t.n_gear_changes, t.max_speed_deficit_mps,
+                "{cycle:>17} {preset:>19}: {:?} {:.0} m {:.0} s fuel {:.0} g {:.2} l/100km shifts {} above target {:.2} m/s rel.res {:.1e}",
+                r.status, t.distance_m, t.time_s, t.fuel_g, t.fuel_l_per_100km, t.n_gear_changes, t.max_speed_above_target_mps,
                 e.relative_residual()
             );
             assert_eq!(r.status, SimStatus::Completed, "{cycle} {preset}");
@@ -167,12 +156,21 @@ fn reference_driver_follows_the_cycle() {
     for k in 0..tr.v_mps.len() {
         assert!(tr.v_mps[k] <= tr.v_target_mps[k] + 1e-6, "at {}: {} > {}", tr.s_m[k], tr.v_mps[k], tr.v_target_mps[k]);
     }
-    let close = tr.v_mps.iter().zip(&tr.v_target_mps).filter(|(a, b)| (*a - *b).abs() < 0.3).count();
-    assert!(close as f64 > 0.8 * tr.v_mps.len() as f64, "{close} of {}", tr.v_mps.len());
+    // "full power to the target": below the target in gear, the engine gives full torque
+    let p = v.powertrain.as_ref().unwrap();
+    let mut below = 0;
+    for k in 0..tr.v_mps.len() - 1 {
+        if tr.mode[k] == Mode::Gear && tr.v_mps[k + 1] < tr.v_target_mps[k + 1] - 1e-6 {
+            let w = p.engine_speed_radps(tr.gear[k] as usize, 0.5 * (tr.v_mps[k] + tr.v_mps[k + 1]));
+            // (the step's speed-dependent terms come from 3 fixed-point passes: 1 % slack)
+            assert!(tr.t_fw_nm[k] >= 0.99 * p.max_flywheel_torque_nm(w), "at {}: {} < {}", tr.s_m[k], tr.t_fw_nm[k], p.max_flywheel_torque_nm(w));
+            below += 1;
+        }
+    }
+    assert!(below > 100);
     // the time includes every stop
     assert!(r.totals.time_s > total_stop + c.s_m.last().unwrap() / (c.v_ref_mps.iter().cloned().fold(0.0, f64::max)));
     // gears: engine speed within the limits whenever a gear is engaged with the clutch closed
-    let p = v.powertrain.as_ref().unwrap();
     for k in 0..tr.v_mps.len() {
         if tr.mode[k] == Mode::Gear {
             assert!(tr.engine_speed_radps[k] >= p.min_speed_radps() * 0.95 && tr.engine_speed_radps[k] <= p.max_speed_radps() * 1.05);
@@ -202,4 +200,72 @@ fn bad_plans_are_rejected() {
     assert!(simulate(&v, &plan, &SimSettings::default()).is_err());
     let s = SimSettings { ds_m: 0.0, ..Default::default() };
     assert!(s.validate().is_err());
+}
+
+/// Prints a trajectory window: `SIM_DUMP=cycle,preset,from_m,to_m cargo test -p corridor-optimizer dump -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn dump() {
+    let spec = std::env::var("SIM_DUMP").unwrap_or("UrbanDelivery,thesis-ch5,0,100".into());
+    let f: Vec<&str> = spec.split(',').collect();
+    let settings = SimSettings::default();
+    let plan = reference_plan(&vdri(f[0]), &settings).unwrap();
+    let v = Vehicle::load(f[1]).unwrap();
+    let r = simulate(&v, &plan, &settings).unwrap();
+    let (a, b): (f64, f64) = (f[2].parse().unwrap(), f[3].parse().unwrap());
+    let tr = &r.trajectory;
+    for k in 0..tr.s_m.len() {
+        if tr.s_m[k] >= a && tr.s_m[k] <= b {
+            println!(
+                "{:7.0} t {:7.1} v {:6.2} tgt {:6.2} gr {:+.4} g {:2} {:?} w {:6.1} T {:8.1} F {:8.0} Fb {:7.0} fuel {:.2}",
+                tr.s_m[k], tr.t_s[k], tr.v_mps[k], tr.v_target_mps[k], tr.grade[k], tr.gear[k], tr.mode[k],
+                tr.engine_speed_radps[k], tr.t_fw_nm[k], tr.f_traction_n[k], tr.f_brake_n[k], tr.fuel_g[k]
+            );
+        }
+    }
+    println!("{:?}", r.status);
+}
+
+/// Writes the golden `summary.csv` files of `tests/tests/golden/simulate.rs` from the simulator
+/// directly (same numbers and format as `corridor simulate`'s summary.json, 6 significant
+/// digits): `GOLDEN_BLESS=1 cargo test -p corridor-optimizer bless_simulate_goldens -- --ignored`.
+#[test]
+#[ignore]
+fn bless_simulate_goldens() {
+    fn round6(x: f64) -> String {
+        if x == 0.0 || !x.is_finite() {
+            return format!("{x}");
+        }
+        let digits = 6 - 1 - x.abs().log10().floor() as i32;
+        if digits > 0 { format!("{:.*}", digits as usize, x) } else { format!("{:.0}", (x / 10f64.powi(-digits)).round() * 10f64.powi(-digits)) }
+    }
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let settings = SimSettings::default();
+    for preset in crate::vehicle::PRESETS {
+        for cycle in ["UrbanDelivery", "LongHaul"] {
+            let plan = reference_plan(&vdri(cycle), &settings).unwrap();
+            let r = simulate(&Vehicle::load(preset).unwrap(), &plan, &settings).unwrap();
+            let t = &r.totals;
+            let e = &t.energy_j;
+            let mut csv = String::from("key,value\n");
+            for (k, v) in [("distance_m", t.distance_m), ("time_s", t.time_s), ("fuel_g", t.fuel_g), ("fuel_l_per_100km", t.fuel_l_per_100km), ("n_gear_changes", t.n_gear_changes as f64)] {
+                csv += &format!("{k},{}\n", round6(v));
+            }
+            let mut en = [
+                ("traction", e.traction), ("air", e.air), ("rolling", e.rolling), ("grade", e.grade), ("braking", e.braking),
+                ("engine_drag", e.engine_drag), ("gearbox", e.gearbox), ("axle", e.axle), ("idle", e.idle),
+                ("gear_change", e.gear_change), ("clutch", e.clutch), ("kinetic", e.kinetic), ("fuel", e.fuel), ("combustion", e.combustion),
+            ];
+            en.sort_by(|a, b| a.0.cmp(b.0));
+            for (k, v) in en {
+                csv += &format!("energy_j.{k},{}\n", round6(v));
+            }
+            println!("{preset} {cycle}: {:.2} l/100km, {:.0} s, {} shifts", t.fuel_l_per_100km, t.time_s, t.n_gear_changes);
+            if std::env::var_os("GOLDEN_BLESS").is_some() {
+                let dir = root.join(format!("tests/cases/simulate-{preset}-{cycle}/expected"));
+                std::fs::create_dir_all(&dir).unwrap();
+                std::fs::write(dir.join("summary.csv"), csv).unwrap();
+            }
+        }
+    }
 }

@@ -6,3 +6,7 @@ mod fixtures;
 mod merge_prop;
 mod stats;
 mod util;
+
+mod simulate;
+mod corridor;
+
