@@ -33,6 +33,7 @@ pub mod aggregate;
 pub mod chapter3;
 pub mod manifest;
 pub mod stats_table;
+pub mod study_dp;
 
 pub use error::{Error, Result};
 

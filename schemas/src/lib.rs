@@ -233,9 +233,71 @@ pub const SIM_TRAJECTORY: Table = Table {
     ],
 };
 
+/// `trajectory.parquet` of `corridor optimize dp` (one per scenario).
+pub const DP_TRAJECTORY: Table = Table {
+    name: "dp_trajectory",
+    version: 1,
+    doc: "Fuel-optimal DP trajectory (`corridor optimize dp`, thesis chapter 5): state per stage, controls of the stage from it.",
+    columns: &[
+        col("s_m", Float64, "m", "Distance from the start (stage position)."),
+        col("t_s", Float64, "s", "Time from the start (eq. 5.18)."),
+        col("v_mps", Float64, "m/s", "Speed at the stage."),
+        col("gear", UInt32, "", "Gear of the stage (0 = neutral)."),
+        col("mode", Utf8, "", "Control of the stage: gear | coast_neutral | coast_gear | shift | end."),
+        col("engine_speed_rpm", Float64, "1/min", "Engine speed."),
+        col("engine_speed_radps", Float64, "rad/s", "Engine speed."),
+        col("flywheel_torque_nm", Float64, "N·m", "Flywheel torque of the stage."),
+        col("brake_force_n", Float64, "N", "Service brake force of the stage."),
+        col("fuel_rate_gps", Float64, "g/s", "Fuel rate of the stage."),
+        col("fuel_g", Float64, "g", "Cumulative fuel at the stage."),
+    ],
+};
+
+/// `savings.parquet` of `corridor optimize dp`: one row per scenario (thesis table 5.2).
+pub const DP_SAVINGS: Table = Table {
+    name: "dp_savings",
+    version: 1,
+    doc: "DP scenario study (`corridor optimize dp`, thesis table 5.2 and figure 5.8): one row per scenario, savings at equal trip time against the benchmark.",
+    columns: &[
+        col("dv_kmh", Float64, "km/h", "Corridor width v∆."),
+        col("nsigma", Float64, "-", "Corridor deceleration width nΣ."),
+        col("neutral", Bool, "", "Coasting in neutral allowed."),
+        col("benchmark", Bool, "", "This row is the benchmark (narrow corridor, no neutral)."),
+        col("status", Utf8, "", "solved | infeasible | time_not_matched."),
+        col("infeasible_at_m", Float64, "m", "Where the corridor cannot be followed (NaN when solved)."),
+        col("fuel_g", Float64, "g", "Fuel of the optimal trajectory."),
+        col("fuel_l_per_100km", Float64, "l/100 km", "Fuel per distance."),
+        col("trip_time_s", Float64, "s", "Trip time."),
+        col("distance_m", Float64, "m", "Distance."),
+        col("beta", Float64, "g/s", "Time weight β (benchmark: given; others: root search)."),
+        col("beta_iterations", UInt32, "", "DP solves of the β search."),
+        col("time_error_pct", Float64, "%", "Relative trip time error against the benchmark."),
+        col("savings_pct", Float64, "%", "Fuel saved against the benchmark."),
+        col("dp_cost", Float64, "g", "DP objective Σ m_f + β t."),
+        col("neutral_share", Float64, "-", "Share of distance coasting in neutral."),
+        col("gear_coast_share", Float64, "-", "Share of distance coasting with gear engaged."),
+        col("gear_changes", UInt32, "", "Number of gear changes."),
+        col("solve_time_s", Float64, "s", "Wall-clock time of all DP solves of the scenario."),
+        col("n_states", UInt64, "", "States of the DP grid."),
+        col("sim_fuel_g", Float64, "g", "Fuel of the forward simulator re-running the plan."),
+        col("energy_traction_j", Float64, "J", "Forward simulator: traction energy (figure 5.8)."),
+        col("energy_air_j", Float64, "J", "Air drag loss."),
+        col("energy_rolling_j", Float64, "J", "Rolling resistance loss."),
+        col("energy_grade_j", Float64, "J", "Net grade energy."),
+        col("energy_braking_j", Float64, "J", "Service brake loss."),
+        col("energy_engine_drag_j", Float64, "J", "Engine drag loss."),
+        col("energy_gearbox_j", Float64, "J", "Gearbox loss."),
+        col("energy_axle_j", Float64, "J", "Axle loss."),
+        col("energy_idle_j", Float64, "J", "Idle (fuel energy while idling)."),
+        col("energy_gear_change_j", Float64, "J", "Gear change loss."),
+        col("energy_fuel_j", Float64, "J", "Fuel energy."),
+        col("energy_combustion_j", Float64, "J", "Combustion loss."),
+    ],
+};
+
 /// Every table in the project, in flow order (for TABLES.md).
 pub fn all_tables() -> Vec<&'static Table> {
-    vec![&FLEET_LOG, &FILTERED, &DECELERATIONS, &DECELERATION_STATS, &MANIFEST_INPUT, &REFERENCE_CYCLE, &CORRIDOR, &SIM_TRAJECTORY]
+    vec![&FLEET_LOG, &FILTERED, &DECELERATIONS, &DECELERATION_STATS, &MANIFEST_INPUT, &REFERENCE_CYCLE, &CORRIDOR, &SIM_TRAJECTORY, &DP_TRAJECTORY, &DP_SAVINGS]
 }
 
 /// Renders TABLES.md.

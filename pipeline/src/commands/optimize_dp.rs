@@ -110,8 +110,8 @@ pub fn run(a: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
         stop_speed_kmh: a.stop_speed_kmh,
         accel_power_fraction: a.accel_power_fraction,
     };
-    let cycle = study_dp::read_cycle(&a.cycle)?;
-    let stats = crate::stats_table::read_decel_table(&a.stats)?;
+    let cycle = crate::cycle::read_reference_cycle(&a.cycle)?;
+    let stats = crate::corridor::read_decel_stats(&a.stats)?;
     let vehicle = corridor_optimizer::vehicle::Vehicle::load(&a.vehicle).with_context(|| format!("vehicle `{}`", a.vehicle))?;
     let inputs = StudyInputs { cycle: &cycle, stats: &stats, vehicle: &vehicle };
     let n_total = settings.scenarios.len() + usize::from(!settings.scenarios.contains(&settings.benchmark));
@@ -142,10 +142,7 @@ pub fn run(a: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
     for r in &results {
         let dir = a.out.join(r.scenario.dir_name());
         std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-        let mut cdf = study_dp::corridor_frame(&r.corridor)?;
-        let mut cmeta = metadata(&corridor_schemas::DP_TRAJECTORY, &settings_json);
-        cmeta.insert(corridor_schemas::META_SCHEMA.to_string(), "corridor/1".to_string());
-        crate::io::write_parquet(&dir.join("corridor.parquet"), &mut cdf, &cmeta)?;
+        crate::corridor::write_corridor(&dir.join("corridor.parquet"), &r.corridor, settings_json.clone())?;
         let mut df = study_dp::trajectory_frame(&r.solution.trajectory)?;
         crate::io::write_parquet(&dir.join("trajectory.parquet"), &mut df, &metadata(&corridor_schemas::DP_TRAJECTORY, &settings_json))?;
         if !a.no_svg && r.solution.status == DpStatus::Solved {

@@ -14,7 +14,7 @@ fn root() -> PathBuf {
 }
 
 fn f64_col(df: &DataFrame, name: &str) -> Vec<f64> {
-    df.column(name).unwrap().cast(&DataType::Float64).unwrap().f64().unwrap().into_iter().map(|v| v.unwrap_or(f64::NAN)).collect()
+    df.column(name).unwrap().cast(&DataType::Float64).unwrap().f64().unwrap().iter().map(|v| v.unwrap_or(f64::NAN)).collect()
 }
 
 fn compare_golden(case: &str, file: &str, got: &str) {
@@ -77,7 +77,7 @@ fn dp_savings_short_urban_delivery() {
     }
     let text = |name: &str| -> Vec<String> {
         let c = df.column(name).unwrap().cast(&DataType::String).unwrap();
-        c.str().unwrap().into_iter().map(|v| v.unwrap_or("").to_string()).collect()
+        c.str().unwrap().iter().map(|v| v.unwrap_or("").to_string()).collect()
     };
     let (dv, ns, neutral, bench, status) = (f64_col(&df, "dv_kmh"), f64_col(&df, "nsigma"), text("neutral"), text("benchmark"), text("status"));
     let (fuel, time, beta, sav, nshare, gch) =

@@ -9,4 +9,5 @@ mod util;
 
 mod simulate;
 mod corridor;
+mod dp;
 
