@@ -313,7 +313,7 @@ pub fn savings_markdown(cycle: &str, vehicle: &str, st: &StudySettings, rows: &[
             r.scenario.dv_kmh,
             r.scenario.nsigma,
             if r.scenario.neutral { "yes" } else { "no" },
-            r.status,
+            if r.infeasible_at_m.is_finite() { format!("{} at {:.0} m", r.status, r.infeasible_at_m) } else { r.status.to_string() },
             if r.benchmark { " (benchmark)" } else { "" },
             r.fuel_g,
             r.fuel_l_per_100km,

@@ -1,6 +1,7 @@
-//! Golden test of `corridor optimize dp` (thesis table 5.2) on a short cycle: the first 3.2 km
-//! of the VECTO Urban Delivery cycle (four stops) with the sample-data statistics and the
-//! `thesis-ch5` preset, all five table 5.2 scenarios. The savings table is compared as
+//! Golden test of `corridor optimize dp` (thesis table 5.2) on a short cycle: 1340 m of the
+//! VECTO Urban Delivery cycle between two stops (`tests/cases/dp-short/README.md`; with the
+//! `thesis-ch5` preset the DP cannot follow a 10 km/h start, see the README DP section) with the
+//! sample-data statistics, all five table 5.2 scenarios. The savings table is compared as
 //! rounded CSV (solve times are left out: they are not reproducible). `GOLDEN_BLESS=1` rewrites
 //! `tests/cases/dp-short/expected/savings.csv`.
 
@@ -86,12 +87,14 @@ fn dp_savings_short_urban_delivery() {
     for i in 0..df.height() {
         csv.push_str(&format!(
             "{},{},{},{},{},{:.1},{:.1},{:.3},{:.2},{:.3},{}\n",
-            dv[i], ns[i], neutral[i], bench[i], status[i], fuel[i], time[i], beta[i], sav[i], nshare[i], gch[i]
+            dv[i], ns[i], neutral[i], bench[i], status[i], fuel[i], time[i], beta[i], sav[i], nshare[i] + 0.0, gch[i]
         ));
     }
     compare_golden("dp-short", "savings.csv", &csv);
     // Equal trip time: every solved row within 0.1 % of the benchmark.
-    let tb = time[bench.iter().position(|b| b == "true").unwrap()];
+    let ib = bench.iter().position(|b| b == "true").unwrap();
+    assert_eq!(status[ib], "solved", "the benchmark must solve on this stretch");
+    let tb = time[ib];
     for i in 0..df.height() {
         if status[i] == "solved" {
             assert!((time[i] - tb).abs() <= 1e-3 * tb, "row {i}: trip time {} vs benchmark {tb}", time[i]);
