@@ -9,5 +9,6 @@ mod util;
 
 mod simulate;
 mod corridor;
+mod dp;
 
 mod highway;
