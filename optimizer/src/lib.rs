@@ -21,6 +21,7 @@ pub mod corridor;
 pub mod cycle;
 pub mod error;
 pub mod force;
+pub mod mpc;
 pub mod stats;
 pub mod vehicle;
 

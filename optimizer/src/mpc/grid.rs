@@ -1,0 +1,286 @@
+//! The MPC's spatial grid: nodes every ≤ ∆s metres with every stop of the corridor as a node,
+//! corridor bounds in kinetic energy at the nodes (K_l, K_u of 4.42c) and the per-step
+//! dynamics (4.35) from the road grade averaged over the step.
+
+use super::{env_force_n, StepDynamics};
+use crate::corridor::Corridor;
+use crate::force::ForceModel;
+
+/// Speeds at or below this count as a stop in the corridor (both bounds pinned to 0), m/s.
+const STOP_EPS_MPS: f64 = 1e-6;
+
+/// The corridor as a function of s: linear interpolation of the bounds, piecewise-constant
+/// reference speed and grade (entry i holds from `s_m[i]` up to `s_m[i + 1]`).
+#[derive(Debug, Clone)]
+pub struct CorridorLookup {
+    corridor: Corridor,
+}
+
+impl CorridorLookup {
+    /// Checks the corridor's shape (equal lengths, ≥ 2 points, increasing s, v_lo ≤ v_hi).
+    pub fn new(corridor: &Corridor) -> crate::Result<Self> {
+        let n = corridor.s_m.len();
+        if n < 2 {
+            return Err(crate::Error::invalid("corridor", format!("needs at least 2 points, got {n}")));
+        }
+        for (name, len) in [
+            ("v_ref_mps", corridor.v_ref_mps.len()),
+            ("v_lo_mps", corridor.v_lo_mps.len()),
+            ("v_hi_mps", corridor.v_hi_mps.len()),
+            ("grade", corridor.grade.len()),
+        ] {
+            if len != n {
+                return Err(crate::Error::invalid(format!("corridor.{name}"), format!("has {len} entries, s_m has {n}")));
+            }
+        }
+        for i in 1..n {
+            if !(corridor.s_m[i] > corridor.s_m[i - 1]) {
+                return Err(crate::Error::invalid("corridor.s_m", format!("not strictly increasing at index {i}")));
+            }
+        }
+        for i in 0..n {
+            let (lo, hi) = (corridor.v_lo_mps[i], corridor.v_hi_mps[i]);
+            if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo <= hi + 1e-9) {
+                return Err(crate::Error::invalid(
+                    "corridor",
+                    format!("bounds at s = {} m are not 0 ≤ v_lo ≤ v_hi: [{lo}, {hi}]", corridor.s_m[i]),
+                ));
+            }
+        }
+        Ok(CorridorLookup { corridor: corridor.clone() })
+    }
+
+    /// The corridor.
+    pub fn corridor(&self) -> &Corridor {
+        &self.corridor
+    }
+
+    /// First and last s, m.
+    pub fn range(&self) -> (f64, f64) {
+        (self.corridor.s_m[0], *self.corridor.s_m.last().unwrap())
+    }
+
+    /// Index i of the cell [s_i, s_{i+1}) holding s (clamped to the grid).
+    fn cell(&self, s: f64) -> usize {
+        let s_m = &self.corridor.s_m;
+        match s_m.partition_point(|&x| x <= s) {
+            0 => 0,
+            p => (p - 1).min(s_m.len() - 2),
+        }
+    }
+
+    fn lerp(&self, s: f64, y: &[f64]) -> f64 {
+        let i = self.cell(s);
+        let (s0, s1) = (self.corridor.s_m[i], self.corridor.s_m[i + 1]);
+        let w = ((s - s0) / (s1 - s0)).clamp(0.0, 1.0);
+        y[i] + w * (y[i + 1] - y[i])
+    }
+
+    /// Altitude at s (linear; 0 when the corridor has no altitude), m.
+    pub fn alt_m(&self, s: f64) -> f64 {
+        if self.corridor.alt_m.len() == self.corridor.s_m.len() { self.lerp(s, &self.corridor.alt_m) } else { 0.0 }
+    }
+
+    /// Lower and upper speed bounds at s, m/s, interpolated linearly in kinetic energy (v²):
+    /// a constant deceleration is linear in K over distance, so the corridor's ramps into stops
+    /// are exact between its grid points.
+    pub fn bounds_mps(&self, s: f64) -> (f64, f64) {
+        let sq = |y: &[f64]| {
+            let i = self.cell(s);
+            let (s0, s1) = (self.corridor.s_m[i], self.corridor.s_m[i + 1]);
+            let w = ((s - s0) / (s1 - s0)).clamp(0.0, 1.0);
+            (y[i] * y[i] + w * (y[i + 1] * y[i + 1] - y[i] * y[i])).max(0.0).sqrt()
+        };
+        (sq(&self.corridor.v_lo_mps), sq(&self.corridor.v_hi_mps))
+    }
+
+    /// Grade at s (piecewise constant).
+    pub fn grade(&self, s: f64) -> f64 {
+        let s_m = &self.corridor.s_m;
+        if s >= *s_m.last().unwrap() {
+            return *self.corridor.grade.last().unwrap();
+        }
+        self.corridor.grade[self.cell(s)]
+    }
+
+    /// Reference speed holding at s (piecewise constant), m/s.
+    pub fn v_ref_mps(&self, s: f64) -> f64 {
+        self.corridor.v_ref_mps[self.cell(s)]
+    }
+
+    /// Positions of interior stops (both bounds pinned to 0); a run of zero points counts once,
+    /// at its first point.
+    pub fn stops_m(&self) -> Vec<f64> {
+        let c = &self.corridor;
+        let n = c.s_m.len();
+        let mut out = Vec::new();
+        let mut prev_zero = true; // the start is a node anyway
+        for i in 1..n - 1 {
+            let zero = c.v_hi_mps[i] <= STOP_EPS_MPS;
+            if zero && !prev_zero {
+                out.push(c.s_m[i]);
+            }
+            prev_zero = zero;
+        }
+        out
+    }
+}
+
+/// The MPC grid over a whole corridor.
+#[derive(Debug, Clone)]
+pub struct MpcGrid {
+    /// Node positions, m (first and last corridor point, every stop, and ≤ ∆s apart).
+    pub s_m: Vec<f64>,
+    /// Corridor bounds at the nodes, m/s.
+    pub v_lo_mps: Vec<f64>,
+    pub v_hi_mps: Vec<f64>,
+    /// Reference speed holding from each node, m/s.
+    pub v_ref_mps: Vec<f64>,
+    /// Altitude at the nodes, m.
+    pub alt_m: Vec<f64>,
+    /// Bounds in kinetic energy K_l, K_u (4.42c), J.
+    pub k_lo_j: Vec<f64>,
+    pub k_hi_j: Vec<f64>,
+    /// Node is a stop (both bounds 0).
+    pub is_stop: Vec<bool>,
+    /// Per step j (node j → j + 1): m g (sin α + c_r cos α) averaged over the step, N.
+    pub env_n: Vec<f64>,
+    /// Per step: the dynamics of (4.35) with the step's own length.
+    pub dynamics: Vec<StepDynamics>,
+    /// The corridor behind the grid (the plant uses its grade; violations are checked on it).
+    pub lookup: CorridorLookup,
+}
+
+impl MpcGrid {
+    /// Builds the grid for the controller's force model; `ds_m` is the longest step and
+    /// `avg_step_m` the resolution at which the grade is averaged over a step.
+    pub fn new(corridor: &Corridor, model: &ForceModel, ds_m: f64, avg_step_m: f64) -> crate::Result<Self> {
+        model.validate()?;
+        if !(ds_m.is_finite() && ds_m > 0.0 && avg_step_m.is_finite() && avg_step_m > 0.0) {
+            return Err(crate::Error::invalid("ds_m", format!("steps must be > 0, got {ds_m} and {avg_step_m}")));
+        }
+        let lookup = CorridorLookup::new(corridor)?;
+        let (s_first, s_last) = lookup.range();
+        let mut breaks = vec![s_first];
+        breaks.extend(lookup.stops_m());
+        breaks.push(s_last);
+        let mut s_m = vec![s_first];
+        for w in breaks.windows(2) {
+            let len = w[1] - w[0];
+            let n = ((len / ds_m) - 1e-9).ceil().max(1.0) as usize;
+            for i in 1..=n {
+                s_m.push(if i == n { w[1] } else { w[0] + len * i as f64 / n as f64 });
+            }
+        }
+        let stops = lookup.stops_m();
+        let n_nodes = s_m.len();
+        let mut grid = MpcGrid {
+            v_lo_mps: Vec::with_capacity(n_nodes),
+            v_hi_mps: Vec::with_capacity(n_nodes),
+            v_ref_mps: Vec::with_capacity(n_nodes),
+            alt_m: Vec::with_capacity(n_nodes),
+            k_lo_j: Vec::with_capacity(n_nodes),
+            k_hi_j: Vec::with_capacity(n_nodes),
+            is_stop: Vec::with_capacity(n_nodes),
+            env_n: Vec::with_capacity(n_nodes - 1),
+            dynamics: Vec::with_capacity(n_nodes - 1),
+            s_m,
+            lookup,
+        };
+        for i in 0..n_nodes {
+            let s = grid.s_m[i];
+            let stop = stops.iter().any(|&x| x == s);
+            let (mut lo, mut hi) = grid.lookup.bounds_mps(s);
+            if stop {
+                (lo, hi) = (0.0, 0.0);
+            }
+            grid.v_lo_mps.push(lo);
+            grid.v_hi_mps.push(hi);
+            grid.v_ref_mps.push(grid.lookup.v_ref_mps(s));
+            grid.alt_m.push(grid.lookup.alt_m(s));
+            grid.k_lo_j.push(model.kinetic_energy(lo));
+            grid.k_hi_j.push(model.kinetic_energy(hi));
+            grid.is_stop.push(stop);
+        }
+        for j in 0..n_nodes - 1 {
+            let (s0, s1) = (grid.s_m[j], grid.s_m[j + 1]);
+            let len = s1 - s0;
+            let n = (len / avg_step_m).ceil().max(1.0) as usize;
+            let h = len / n as f64;
+            let env = (0..n).map(|i| env_force_n(model, grid.lookup.grade(s0 + (i as f64 + 0.5) * h))).sum::<f64>() / n as f64;
+            grid.env_n.push(env);
+            grid.dynamics.push(StepDynamics::new(model, len, env));
+        }
+        Ok(grid)
+    }
+
+    /// Number of nodes.
+    pub fn n_nodes(&self) -> usize {
+        self.s_m.len()
+    }
+
+    /// Number of steps (nodes − 1).
+    pub fn n_steps(&self) -> usize {
+        self.s_m.len() - 1
+    }
+
+    /// Length of step j, m.
+    pub fn step_len_m(&self, j: usize) -> f64 {
+        self.s_m[j + 1] - self.s_m[j]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mpc::fixtures::flat_corridor;
+
+    #[test]
+    fn grid_has_stops_as_nodes_and_steps_at_most_ds() {
+        let mut c = flat_corridor(1000.0, 15.0, 1.0);
+        // a stop at 455 m (not a multiple of 20 m)
+        let n = c.s_m.len();
+        c.s_m[45] = 455.0;
+        c.v_lo_mps[45] = 0.0;
+        c.v_hi_mps[45] = 0.0;
+        c.v_lo_mps[n - 1] = 0.0;
+        c.v_hi_mps[n - 1] = 0.0;
+        let m = ForceModel::default();
+        let g = MpcGrid::new(&c, &m, 20.0, 1.0).unwrap();
+        assert!(g.s_m.contains(&455.0));
+        let i = g.s_m.iter().position(|&s| s == 455.0).unwrap();
+        assert!(g.is_stop[i] && g.k_hi_j[i] == 0.0);
+        for j in 0..g.n_steps() {
+            let l = g.step_len_m(j);
+            assert!(l <= 20.0 + 1e-9 && l > 19.0, "step {j} has {l} m");
+        }
+        assert_eq!(*g.s_m.last().unwrap(), 1000.0);
+    }
+
+    #[test]
+    fn step_dynamics_are_the_exact_zoh_of_the_linear_model() {
+        // dK/ds = Ac K + F − env integrated finely must equal A K + B F + v (4.34, 4.35).
+        let m = ForceModel::default();
+        let (k0, f, env, ds) = (2.0e6, 8_000.0, 3_000.0, 20.0);
+        let d = StepDynamics::new(&m, ds, env);
+        let ac = -m.air_coeff();
+        let mut k = k0;
+        let n = 20_000;
+        let h = ds / n as f64;
+        for _ in 0..n {
+            let rhs = |k: f64| ac * k + f - env;
+            let k1 = rhs(k);
+            let k2 = rhs(k + 0.5 * h * k1);
+            let k3 = rhs(k + 0.5 * h * k2);
+            let k4 = rhs(k + h * k3);
+            k += h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+        }
+        assert!((d.next(k0, f) - k).abs() < 1e-6 * k0, "{} vs {k}", d.next(k0, f));
+        // closed form of 4.35 written out
+        let a = (ac * ds).exp();
+        let b = (a / ac) - 1.0 / ac;
+        assert!((d.a - a).abs() < 1e-15);
+        assert!((d.b - b).abs() < 1e-9);
+        assert!((d.v - (-b * env)).abs() < 1e-6);
+    }
+}
