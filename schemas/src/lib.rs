@@ -150,9 +150,70 @@ pub const FILTERED: Table = Table {
     ],
 };
 
+/// Per-horizon results of `corridor optimize mpc` (thesis 4.5.2, figures 4.7/4.8).
+pub const MPC_SAVINGS: Table = Table {
+    name: "mpc_savings",
+    version: 1,
+    doc: "One row per MPC prediction horizon: closed-loop energy, trip time and solver statistics, normalised by the offline optimum at the same trip time.",
+    columns: &[
+        col("horizon_m", Float64, "m", "Prediction horizon (N_H = horizon / 20 m steps)."),
+        col("regen", Bool, "", "Regenerative braking (4.44, 4.45) in controller and plant."),
+        col("energy_net_j", Float64, "J", "Tractive energy minus regenerated energy on the plant."),
+        col("energy_in_j", Float64, "J", "Tractive energy ∫F_t ds."),
+        col("energy_regen_j", Float64, "J", "Regenerated energy γ_r ∫|F_br| ds."),
+        col("trip_time_s", Float64, "s", "Driving time (stop dwell times excluded)."),
+        col("rel_to_optimum", Float64, "-", "energy_net_j over the offline optimum's net energy at the same trip time."),
+        col("optimum_energy_net_j", Float64, "J", "The offline optimum's net energy at this trip time (interpolated over its β sweep)."),
+        col("optimum_interpolated", Bool, "", "False when the trip time lies outside the offline sweep (extrapolated)."),
+        col("loss_air_j", Float64, "J", "Air-resistance losses ∫|F_a| ds (4.3)."),
+        col("loss_roll_j", Float64, "J", "Rolling-resistance losses ∫|F_r| ds (4.4)."),
+        col("loss_brake_j", Float64, "J", "Braking losses ∫|F_bl| + (1 − γ_r)|F_br| ds."),
+        col("beta_w", Float64, "W", "Time weight β of (4.12)."),
+        col("n_h", UInt32, "-", "Horizon in steps."),
+        col("solve_ms_median", Float64, "ms", "Median per-step QP update + solve wall time."),
+        col("solve_ms_p99", Float64, "ms", "99th percentile (nearest rank) of the per-step time."),
+        col("solve_ms_max", Float64, "ms", "Largest per-step time (includes the one build)."),
+        col("iterations_median", Float64, "-", "Median interior-point iterations per step."),
+        col("iterations_max", UInt32, "-", "Most interior-point iterations of a step."),
+        col("violations", UInt32, "-", "Nodes whose speed is outside the corridor by more than the tolerance (0.1 km/h)."),
+        col("violation_max_over_kmh", Float64, "km/h", "Largest speed above v_hi at a node."),
+        col("violation_max_under_kmh", Float64, "km/h", "Largest speed below v_lo at a node."),
+        col("violation_distance_m", Float64, "m", "Distance driven outside the corridor (1 m resolution)."),
+        col("fallbacks", UInt32, "-", "Steps whose QP was not solved and that used the documented fallback control."),
+        col("qp_builds", UInt32, "-", "Clarabel solver builds (1 when the update path works)."),
+        col("qp_updates", UInt32, "-", "In-place data updates (update_P/q/A/b)."),
+        col("wall_s", Float64, "s", "Wall time of the closed loop."),
+        col("realtime_factor", Float64, "-", "Seconds driven per second of computation (trip_time_s / wall_s)."),
+    ],
+};
+
+/// One MPC closed-loop run over a cycle, per grid node.
+pub const MPC_TRAJECTORY: Table = Table {
+    name: "mpc_trajectory",
+    version: 1,
+    doc: "Closed-loop MPC trajectory on its 20 m grid (stops are nodes). Per-step columns belong to the step starting at the node (null on the last node).",
+    columns: &[
+        col("s_m", Float64, "m", "Position of the node."),
+        col("t_s", Float64, "s", "Driving time at the node."),
+        col("v_mps", Float64, "m/s", "Plant speed at the node (arrival speed at a stop)."),
+        col("v_lo_mps", Float64, "m/s", "Corridor lower bound."),
+        col("v_hi_mps", Float64, "m/s", "Corridor upper bound."),
+        col("v_ref_mps", Float64, "m/s", "Reference speed holding from the node."),
+        col("alt_m", Float64, "m", "Altitude."),
+        col("f_t_n", Float64, "N", "Mean tractive force the plant applied over the step."),
+        col("f_b_n", Float64, "N", "Mean braking force applied (≤ 0)."),
+        col("f_br_n", Float64, "N", "Regenerative part of it (≤ 0)."),
+        col("f_t_cmd_n", Float64, "N", "Commanded tractive force (QP first control or fallback)."),
+        col("f_b_cmd_n", Float64, "N", "Commanded braking force."),
+        col("status", Utf8, "", "solved | almost_solved | fallback:<Clarabel status>."),
+        col("iterations", UInt32, "-", "Interior-point iterations."),
+        col("solve_ms", Float64, "ms", "QP update + solve wall time."),
+    ],
+};
+
 /// Every table in the project, in flow order (for TABLES.md).
 pub fn all_tables() -> Vec<&'static Table> {
-    vec![&FLEET_LOG, &FILTERED, &DECELERATIONS, &DECELERATION_STATS]
+    vec![&FLEET_LOG, &FILTERED, &DECELERATIONS, &DECELERATION_STATS, &MPC_SAVINGS, &MPC_TRAJECTORY]
 }
 
 /// Renders TABLES.md.

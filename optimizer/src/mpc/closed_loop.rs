@@ -600,3 +600,45 @@ mod tests {
         assert_eq!(percentile(&[], 50.0), 0.0);
     }
 }
+
+#[cfg(test)]
+mod cycle_tests {
+    use super::*;
+    use crate::stats::{DecelBin, DecelTable};
+
+    /// Urban Delivery with a flat deceleration table (dµ = 0.6, Σ = 0.15 m/s² for every pair):
+    /// the real cycle's stops, grades and speed changes without the polars-side statistics.
+    fn urban_delivery(m: &ForceModel) -> Corridor {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../sample-data/cycles/vecto/UrbanDelivery.vdri");
+        let cycle = crate::cycle::ReferenceCycle::from_vdri_file(&path).unwrap();
+        let mut bins = Vec::new();
+        for b1 in 0..18 {
+            for b2 in 0..b1 {
+                bins.push(DecelBin { bin1: b1, bin2: b2, count: 100, dmu_mps2: 0.6, sigma_mps2: 0.15 });
+            }
+        }
+        let table = DecelTable { bin_width_kmh: 5.0, top_kmh: 90.0, bins };
+        crate::corridor::build_corridor(&cycle, &table, m, &crate::corridor::CorridorSettings::chapter4(4.0, 1.0).unwrap()).unwrap().corridor
+    }
+
+    #[test]
+    #[ignore = "whole cycle; cargo test -p corridor-optimizer urban -- --ignored --nocapture"]
+    fn urban_delivery_with_a_flat_table_keeps_the_corridor_for_every_horizon() {
+        let m = ForceModel::default();
+        let c = urban_delivery(&m);
+        let beta = m.beta_for_speed(50.0 / 3.6);
+        let off = offline_reference(&c, &m, &MpcSettings { beta_w: beta, ..MpcSettings::default() }, 30).unwrap();
+        eprintln!("offline: E {:.3} MJ T {:.0} s viol {:?} wall {:.1} s", off.energy.net_j / 1e6, off.trip_time_s, off.violations, off.wall_s);
+        for h in [100.0, 200.0, 500.0, 1000.0, 2000.0] {
+            let st = MpcSettings { horizon_m: h, beta_w: beta, ..MpcSettings::default() };
+            let r = run_closed_loop(&c, &m, &m, &st, &mut |_, _| {}).unwrap();
+            eprintln!(
+                "h {h}: E {:.3} MJ T {:.0} s cost/off {:.4} fb {} viol {:?} median {:.2} ms p99 {:.2} ms wall {:.1} s",
+                r.energy.net_j / 1e6, r.trip_time_s, (r.energy.net_j + beta * r.trip_time_s) / (off.energy.net_j + beta * off.trip_time_s),
+                r.fallbacks, r.violations, r.solver.solve_ms_median, r.solver.solve_ms_p99, r.wall_s
+            );
+            assert_eq!(r.fallbacks, 0);
+            assert_eq!(r.violations.count, 0, "{:?}", r.violations);
+        }
+    }
+}
