@@ -1,10 +1,411 @@
-//! `corridor optimize_mpc` (not yet implemented).
+//! `corridor optimize mpc`: the horizon study of thesis section 4.5.2 — the receding-horizon MPC
+//! of [`corridor_optimizer::mpc`] driven in closed loop over a whole reference cycle for several
+//! prediction horizons, each compared with the offline optimum at the same trip time.
+//!
+//! Inputs: a reference cycle (VECTO `.vdri`), a deceleration-statistics table, a vehicle preset
+//! (chapter 4 force model). Outputs in `--out DIR`:
+//! - `savings.parquet` (table `mpc_savings`): one row per horizon;
+//! - `savings.md`: energy and losses normalised by the offline optimum (thesis figures 4.7, 4.8);
+//! - `h<horizon_m>_<regen|noregen>/trajectory.parquet` (table `mpc_trajectory`) per horizon;
+//! - `speed_profiles.svg`: speed against distance for every horizon inside the corridor on the
+//!   stretch where the horizons differ most (thesis figure 4.9);
+//! - `offline_curve.parquet`: the offline optimum's energy against trip time (β sweep), from
+//!   which `rel_to_optimum` interpolates at each MPC run's trip time.
+
+use anyhow::Context as _;
+use corridor_optimizer::force::ForceModel;
+use corridor_optimizer::mpc::{closed_loop::offline_reference, run_closed_loop, ClosedLoop, MpcSettings};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 
 /// Arguments.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Reference cycle (VECTO .vdri: distance, target speed, grade, stop time).
+    #[arg(long)]
+    pub cycle: PathBuf,
+    /// Deceleration statistics (`deceleration_stats.parquet` from `corridor stats`).
+    #[arg(long)]
+    pub stats: PathBuf,
+    /// Vehicle preset or TOML file; its chapter 4 force model is used (Table 4.1 for `thesis-ch4`).
+    #[arg(long, default_value = "thesis-ch4")]
+    pub vehicle: String,
+    /// Regenerative braking (thesis 4.44, 4.45) in the controller and the plant.
+    #[arg(long)]
+    pub regen: bool,
+    /// Prediction horizons, m (each rounded to whole 20 m steps).
+    #[arg(long, value_delimiter = ',', default_value = "100,200,500,1000,2000")]
+    pub horizons: Vec<f64>,
+    /// Output directory.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Corridor half-width v∆ around the reference speed, km/h (thesis 4.5.2: 4).
+    #[arg(long, default_value_t = 4.0)]
+    pub dv_kmh: f64,
+    /// Deceleration spread nΣ, standard deviations (thesis 4.5.2: 1).
+    #[arg(long, default_value_t = 1.0)]
+    pub nsigma: f64,
+    /// Time weight β as the speed v that is optimal on a flat road, β = ρ A_f c_d v³ (4.14), km/h.
+    /// Default: the distance-weighted mean reference speed of the cycle's moving stretches.
+    #[arg(long)]
+    pub beta_kmh: Option<f64>,
+    /// Plant mass differs from the controller's model by this, % (disturbance study; 0 = nominal).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub plant_mass_pct: f64,
+    /// Plant rolling resistance differs from the model by this, % (disturbance study).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub plant_cr_pct: f64,
+    /// MPC settings as TOML (fields of `MpcSettings`; the flags above override them).
+    #[arg(long)]
+    pub settings: Option<PathBuf>,
+}
+
+/// The force model of a preset (`thesis-ch4` is Table 4.1 and needs no file).
+fn force_model(name: &str) -> anyhow::Result<ForceModel> {
+    if name == "thesis-ch4" {
+        return Ok(ForceModel::default());
+    }
+    let v = corridor_optimizer::vehicle::Vehicle::load(name).with_context(|| format!("vehicle `{name}`"))?;
+    Ok(v.force)
+}
+
+/// Distance-weighted mean of the reference speed where it is above 1 m/s.
+fn mean_moving_speed(c: &corridor_optimizer::corridor::Corridor) -> f64 {
+    let (mut num, mut den) = (0.0, 0.0);
+    for i in 0..c.s_m.len().saturating_sub(1) {
+        let ds = c.s_m[i + 1] - c.s_m[i];
+        if c.v_ref_mps[i] > 1.0 {
+            num += c.v_ref_mps[i] * ds;
+            den += ds;
+        }
+    }
+    if den > 0.0 { num / den } else { 10.0 }
+}
+
+/// (trip time, net energy) points of the offline optimum, sorted by time.
+fn offline_curve(
+    corridor: &corridor_optimizer::corridor::Corridor,
+    model: &ForceModel,
+    base: &MpcSettings,
+    quiet: bool,
+) -> anyhow::Result<Vec<(f64, f64, f64, ClosedLoop)>> {
+    let factors = [0.4, 0.6, 0.8, 1.0, 1.25, 1.6, 2.2];
+    let mut pts = Vec::new();
+    for f in factors {
+        let st = MpcSettings { beta_w: base.beta_w * f, ..base.clone() };
+        if !quiet {
+            eprintln!("offline optimum at β = {:.0} W ...", st.beta_w);
+        }
+        let r = offline_reference(corridor, model, &st, 30).context("offline reference")?;
+        pts.push((r.trip_time_s, r.energy.net_j, st.beta_w, r));
+    }
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Ok(pts)
+}
+
+/// Linear interpolation of the offline energy at trip time `t` (extrapolated from the end
+/// segments outside the sweep; the caller flags that).
+fn energy_at(curve: &[(f64, f64, f64, ClosedLoop)], t: f64) -> (f64, bool) {
+    let n = curve.len();
+    let inside = t >= curve[0].0 && t <= curve[n - 1].0;
+    let i = match curve.iter().position(|p| p.0 >= t) {
+        Some(0) => 0,
+        Some(i) => i - 1,
+        None => n - 2,
+    }
+    .min(n - 2);
+    let (t0, e0) = (curve[i].0, curve[i].1);
+    let (t1, e1) = (curve[i + 1].0, curve[i + 1].1);
+    let w = if t1 > t0 { (t - t0) / (t1 - t0) } else { 0.0 };
+    (e0 + w * (e1 - e0), inside)
+}
+
+fn metadata(schema: &str, settings_json: &str) -> BTreeMap<String, String> {
+    let mut md = BTreeMap::new();
+    md.insert(corridor_schemas::META_SETTINGS.to_string(), settings_json.to_string());
+    md.insert(corridor_schemas::META_SCHEMA.to_string(), schema.to_string());
+    md.insert(corridor_schemas::META_TOOL_VERSION.to_string(), env!("CARGO_PKG_VERSION").to_string());
+    md
+}
+
+fn write_trajectory(path: &Path, r: &ClosedLoop, md: &BTreeMap<String, String>) -> anyhow::Result<()> {
+    use polars::prelude::*;
+    let n = r.s_m.len();
+    // per-step columns are attached to the step's start node; the last node repeats nothing
+    let step = |f: &dyn Fn(&corridor_optimizer::mpc::StepRecord) -> f64| -> Vec<f64> {
+        let mut v: Vec<f64> = r.steps.iter().map(f).collect();
+        v.push(f64::NAN);
+        v
+    };
+    let mut status: Vec<String> = r.steps.iter().map(|s| s.status.label()).collect();
+    status.push(String::new());
+    let mut iters: Vec<u32> = r.steps.iter().map(|s| s.iterations).collect();
+    iters.push(0);
+    let mut df = df!(
+        "s_m" => &r.s_m,
+        "t_s" => &r.t_s,
+        "v_mps" => &r.v_mps,
+        "v_lo_mps" => &r.v_lo_mps,
+        "v_hi_mps" => &r.v_hi_mps,
+        "v_ref_mps" => &r.v_ref_mps,
+        "alt_m" => &r.alt_m,
+        "f_t_n" => step(&|s| s.applied.f_t_n),
+        "f_b_n" => step(&|s| s.applied.f_b_n()),
+        "f_br_n" => step(&|s| s.applied.f_br_n),
+        "f_t_cmd_n" => step(&|s| s.command.f_t_n),
+        "f_b_cmd_n" => step(&|s| s.command.f_b_n()),
+        "status" => status,
+        "iterations" => iters,
+        "solve_ms" => step(&|s| s.solve_ms),
+    )?;
+    debug_assert_eq!(df.height(), n);
+    crate::io::write_parquet(path, &mut df, md)?;
+    Ok(())
+}
+
+/// One row of savings.parquet.
+struct Row {
+    horizon_m: f64,
+    regen: bool,
+    run: ClosedLoop,
+    opt_energy_j: f64,
+    rel: f64,
+    inside: bool,
+}
 
 /// Runs the command.
-pub fn run(_args: Args, _g: &crate::cli::Global) -> anyhow::Result<i32> {
-    anyhow::bail!("`optimize_mpc` is not implemented yet")
+pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
+    let model = force_model(&args.vehicle)?;
+    let cycle = corridor_optimizer::cycle::ReferenceCycle::from_vdri_file(&args.cycle)
+        .with_context(|| format!("reading cycle {}", args.cycle.display()))?;
+    let table = crate::stats_table::read_decel_table(&args.stats)
+        .with_context(|| format!("reading statistics {}", args.stats.display()))?;
+    let csettings = corridor_optimizer::corridor::CorridorSettings::chapter4(args.dv_kmh, args.nsigma)?;
+    let build = corridor_optimizer::corridor::build_corridor(&cycle, &table, &model, &csettings)
+        .context("building the corridor")?;
+    if !g.quiet {
+        for issue in &build.issues {
+            eprintln!("corridor issue: {issue:?}");
+        }
+    }
+    let corridor = build.corridor;
+    let mut base: MpcSettings = match &args.settings {
+        Some(p) => toml::from_str(&std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
+            .with_context(|| format!("parsing {}", p.display()))?,
+        None => MpcSettings::default(),
+    };
+    base.regen = args.regen;
+    let v_beta = args.beta_kmh.map(|v| v / 3.6).unwrap_or_else(|| mean_moving_speed(&corridor));
+    base.beta_w = model.beta_for_speed(v_beta);
+    base.validate()?;
+    if args.horizons.is_empty() {
+        anyhow::bail!("--horizons needs at least one value");
+    }
+    let mut plant = model.clone();
+    plant.mass_kg *= 1.0 + args.plant_mass_pct / 100.0;
+    plant.cr *= 1.0 + args.plant_cr_pct / 100.0;
+    plant.validate().context("disturbed plant")?;
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+
+    let curve = offline_curve(&corridor, &model, &base, g.quiet)?;
+    let tag = if args.regen { "regen" } else { "noregen" };
+    let mut rows = Vec::new();
+    for &h in &args.horizons {
+        let st = MpcSettings { horizon_m: h, ..base.clone() };
+        st.validate().with_context(|| format!("horizon {h} m"))?;
+        let pb = if g.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(0) };
+        pb.set_style(
+            indicatif::ProgressStyle::with_template("MPC {msg} [{bar:40}] {pos}/{len} steps ({eta})")
+                .expect("static template")
+                .progress_chars("=> "),
+        );
+        pb.set_message(format!("{h} m"));
+        let run = run_closed_loop(&corridor, &model, &plant, &st, &mut |done, total| {
+            pb.set_length(total as u64);
+            pb.set_position(done as u64);
+        })
+        .with_context(|| format!("closed loop with horizon {h} m"))?;
+        pb.finish_and_clear();
+        let (opt, inside) = energy_at(&curve, run.trip_time_s);
+        let settings_json = serde_json::json!({
+            "mpc": st, "corridor": { "dv_kmh": args.dv_kmh, "nsigma": args.nsigma },
+            "vehicle": args.vehicle, "controller_model": model, "plant_model": plant,
+            "cycle": args.cycle.display().to_string(), "stats": args.stats.display().to_string(),
+        })
+        .to_string();
+        let dir = args.out.join(format!("h{}_{tag}", h.round() as i64));
+        write_trajectory(&dir.join("trajectory.parquet"), &run, &metadata(&format!("{}/{}", corridor_schemas::MPC_TRAJECTORY.name, corridor_schemas::MPC_TRAJECTORY.version), &settings_json))?;
+        if !g.quiet {
+            eprintln!(
+                "horizon {h:>6} m: {:.2} MJ net, {:.0} s, {:.1} % of the offline optimum, {} fallbacks, {} violations",
+                run.energy.net_j / 1e6,
+                run.trip_time_s,
+                100.0 * run.energy.net_j / opt,
+                run.fallbacks,
+                run.violations.count
+            );
+        }
+        rows.push(Row { horizon_m: h, regen: args.regen, opt_energy_j: opt, rel: run.energy.net_j / opt, inside, run });
+    }
+    let settings_json = serde_json::json!({
+        "mpc": base, "corridor": { "dv_kmh": args.dv_kmh, "nsigma": args.nsigma }, "beta_kmh": v_beta * 3.6,
+        "vehicle": args.vehicle, "plant_mass_pct": args.plant_mass_pct, "plant_cr_pct": args.plant_cr_pct,
+        "offline_reference": "mpc::closed_loop::offline_reference (whole-cycle sequential QP)",
+    })
+    .to_string();
+    write_savings(&args.out, &rows, &curve, &metadata(&format!("{}/{}", corridor_schemas::MPC_SAVINGS.name, corridor_schemas::MPC_SAVINGS.version), &settings_json))?;
+    write_offline_curve(&args.out.join("offline_curve.parquet"), &curve, &metadata("mpc_offline_curve/1", &settings_json))?;
+    crate::io::write_text(&args.out.join("savings.md"), &savings_md(&rows, &curve, &args, v_beta))?;
+    crate::io::write_text(&args.out.join("speed_profiles.svg"), &speed_svg(&rows, &curve, args.regen))?;
+    let bad = rows.iter().any(|r| r.run.fallbacks > 0 || r.run.violations.count > 0);
+    if bad && !g.quiet {
+        eprintln!("note: some runs used fallbacks or left the corridor; see savings.md");
+    }
+    Ok(0)
+}
+
+fn write_savings(out: &Path, rows: &[Row], _curve: &[(f64, f64, f64, ClosedLoop)], md: &BTreeMap<String, String>) -> anyhow::Result<()> {
+    use polars::prelude::*;
+    let f = |g: &dyn Fn(&Row) -> f64| rows.iter().map(g).collect::<Vec<f64>>();
+    let mut df = df!(
+        "horizon_m" => f(&|r| r.horizon_m),
+        "regen" => rows.iter().map(|r| r.regen).collect::<Vec<bool>>(),
+        "energy_net_j" => f(&|r| r.run.energy.net_j),
+        "energy_in_j" => f(&|r| r.run.energy.traction_j),
+        "energy_regen_j" => f(&|r| r.run.energy.regen_j),
+        "trip_time_s" => f(&|r| r.run.trip_time_s),
+        "rel_to_optimum" => f(&|r| r.rel),
+        "optimum_energy_net_j" => f(&|r| r.opt_energy_j),
+        "optimum_interpolated" => rows.iter().map(|r| r.inside).collect::<Vec<bool>>(),
+        "loss_air_j" => f(&|r| r.run.energy.air_j),
+        "loss_roll_j" => f(&|r| r.run.energy.roll_j),
+        "loss_brake_j" => f(&|r| r.run.energy.brake_j),
+        "beta_w" => f(&|r| r.run.beta_w),
+        "n_h" => rows.iter().map(|r| r.run.n_h as u32).collect::<Vec<u32>>(),
+        "solve_ms_median" => f(&|r| r.run.solver.solve_ms_median),
+        "solve_ms_p99" => f(&|r| r.run.solver.solve_ms_p99),
+        "solve_ms_max" => f(&|r| r.run.solver.solve_ms_max),
+        "iterations_median" => f(&|r| r.run.solver.iterations_median),
+        "iterations_max" => rows.iter().map(|r| r.run.solver.iterations_max).collect::<Vec<u32>>(),
+        "violations" => rows.iter().map(|r| r.run.violations.count as u32).collect::<Vec<u32>>(),
+        "violation_max_over_kmh" => f(&|r| r.run.violations.max_over_kmh),
+        "violation_max_under_kmh" => f(&|r| r.run.violations.max_under_kmh),
+        "violation_distance_m" => f(&|r| r.run.violations.distance_m),
+        "fallbacks" => rows.iter().map(|r| r.run.fallbacks as u32).collect::<Vec<u32>>(),
+        "qp_builds" => rows.iter().map(|r| r.run.solver.builds as u32).collect::<Vec<u32>>(),
+        "qp_updates" => rows.iter().map(|r| r.run.solver.updates as u32).collect::<Vec<u32>>(),
+        "wall_s" => f(&|r| r.run.wall_s),
+        "realtime_factor" => f(&|r| r.run.realtime_factor()),
+    )?;
+    crate::io::write_parquet(&out.join("savings.parquet"), &mut df, md)?;
+    Ok(())
+}
+
+fn write_offline_curve(path: &Path, curve: &[(f64, f64, f64, ClosedLoop)], md: &BTreeMap<String, String>) -> anyhow::Result<()> {
+    use polars::prelude::*;
+    let mut df = df!(
+        "beta_w" => curve.iter().map(|c| c.2).collect::<Vec<f64>>(),
+        "trip_time_s" => curve.iter().map(|c| c.0).collect::<Vec<f64>>(),
+        "energy_net_j" => curve.iter().map(|c| c.1).collect::<Vec<f64>>(),
+        "violations" => curve.iter().map(|c| c.3.violations.count as u32).collect::<Vec<u32>>(),
+        "fallbacks" => curve.iter().map(|c| c.3.fallbacks as u32).collect::<Vec<u32>>(),
+    )?;
+    crate::io::write_parquet(path, &mut df, md)?;
+    Ok(())
+}
+
+fn savings_md(rows: &[Row], curve: &[(f64, f64, f64, ClosedLoop)], args: &Args, v_beta: f64) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let tag = if args.regen { "with regenerative braking (figure 4.8)" } else { "without regenerative braking (figure 4.7)" };
+    let _ = writeln!(s, "# MPC horizon study {tag}\n");
+    let _ = writeln!(
+        s,
+        "Cycle `{}`, corridor v∆ = {} km/h, nΣ = {}, vehicle `{}`, β = ρA_f c_d v³ at v = {:.1} km/h. \
+         Plant: mass {:+}%, c_r {:+}% relative to the controller's model.\n",
+        args.cycle.display(), args.dv_kmh, args.nsigma, args.vehicle, v_beta * 3.6, args.plant_mass_pct, args.plant_cr_pct
+    );
+    let _ = writeln!(
+        s,
+        "Everything is normalised by the offline optimum's net energy at the same trip time (the offline \
+         optimum is swept over β and interpolated linearly in trip time, as figure 4.2). Losses are \
+         percentages of the optimum's net energy.\n"
+    );
+    let _ = writeln!(s, "| horizon | energy net | trip time | rel. to optimum | air | rolling | braking | solve ms median / p99 / max | iterations median / max | fallbacks | violations (nodes, max over/under km/h, m outside) | real-time factor |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for r in rows {
+        let e = &r.run.energy;
+        let pct = |x: f64| 100.0 * x / r.opt_energy_j;
+        let _ = writeln!(
+            s,
+            "| {} m | {:.2} MJ | {:.0} s | {:.1} %{} | {:.1} % | {:.1} % | {:.1} % | {:.2} / {:.2} / {:.2} | {} / {} | {} | {}, {:.2}/{:.2}, {:.0} | {:.0} s/s |",
+            r.horizon_m, e.net_j / 1e6, r.run.trip_time_s, 100.0 * r.rel, if r.inside { "" } else { " (extrap.)" },
+            pct(e.air_j), pct(e.roll_j), pct(e.brake_j),
+            r.run.solver.solve_ms_median, r.run.solver.solve_ms_p99, r.run.solver.solve_ms_max,
+            r.run.solver.iterations_median, r.run.solver.iterations_max, r.run.fallbacks,
+            r.run.violations.count, r.run.violations.max_over_kmh, r.run.violations.max_under_kmh, r.run.violations.distance_m,
+            r.run.realtime_factor(),
+        );
+    }
+    let _ = writeln!(s, "\nOffline optimum (β sweep):\n\n| β, W | trip time | energy net | air | rolling | braking |\n|---|---|---|---|---|---|");
+    for c in curve {
+        let e = &c.3.energy;
+        let pct = |x: f64| 100.0 * x / e.net_j;
+        let _ = writeln!(s, "| {:.0} | {:.0} s | {:.2} MJ | {:.1} % | {:.1} % | {:.1} % |", c.2, c.0, c.1 / 1e6, pct(e.air_j), pct(e.roll_j), pct(e.brake_j));
+    }
+    let _ = writeln!(
+        s,
+        "\nThesis (section 4.5.2, figures 4.7/4.8, Trosa cycle): a 1000 m horizon reaches the offline optimum, \
+         500 m achieves most of the savings, with and without regenerative braking."
+    );
+    s
+}
+
+fn speed_svg(rows: &[Row], curve: &[(f64, f64, f64, ClosedLoop)], regen: bool) -> String {
+    use crate::plot::{Figure, Panel, Series};
+    let colors = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2"];
+    // the 4 km window where the shortest and longest horizon differ most
+    let (first, last) = (&rows[0].run, &rows[rows.len() - 1].run);
+    let win = 4000.0;
+    let s_end = *first.s_m.last().unwrap();
+    let mut best = (0.0, -1.0);
+    let mut a = 0.0;
+    while a + win <= s_end.max(win) {
+        let d: f64 = first.s_m.iter().zip(first.v_mps.iter().zip(&last.v_mps))
+            .filter(|(s, _)| **s >= a && **s <= a + win).map(|(_, (x, y))| (x - y).abs()).sum();
+        if d > best.1 {
+            best = (a, d);
+        }
+        a += 500.0;
+    }
+    let (a, b) = (best.0, best.0 + win);
+    let cut = |r: &ClosedLoop, y: &[f64]| -> (Vec<f64>, Vec<f64>) {
+        r.s_m.iter().zip(y).filter(|(s, _)| **s >= a && **s <= b).map(|(s, v)| (*s, v * 3.6)).unzip()
+    };
+    let mut speed = Panel { y_label: "speed, km/h".into(), ..Default::default() };
+    let (x, lo) = cut(first, &first.v_lo_mps);
+    let (_, hi) = cut(first, &first.v_hi_mps);
+    speed.series.push(Series::new("v_lo", x.clone(), lo, "#888").dashed());
+    speed.series.push(Series::new("v_hi", x, hi, "#888").dashed());
+    if let Some(opt) = curve.iter().min_by(|p, q| (p.0 - first.trip_time_s).abs().total_cmp(&(q.0 - first.trip_time_s).abs())) {
+        let (x, v) = cut(&opt.3, &opt.3.v_mps);
+        speed.series.push(Series::new("offline optimum", x, v, "#000"));
+    }
+    for (i, r) in rows.iter().enumerate() {
+        let (x, v) = cut(&r.run, &r.run.v_mps);
+        speed.series.push(Series::new(format!("MPC {} m", r.horizon_m), x, v, colors[i % colors.len()]));
+    }
+    let (x, h) = cut(first, &first.alt_m);
+    let alt = Panel {
+        y_label: "altitude, m".into(),
+        series: vec![Series::new("altitude", x, h.iter().map(|v| v / 3.6).collect(), "#555")],
+        ..Default::default()
+    };
+    Figure {
+        title: format!("MPC speed for different horizons ({}), like thesis figure 4.9", if regen { "regenerative braking" } else { "no regeneration" }),
+        x_label: "distance, m".into(),
+        panels: vec![speed, alt],
+        ..Default::default()
+    }
+    .to_svg()
 }

@@ -4,5 +4,6 @@
 mod bad_input;
 mod fixtures;
 mod merge_prop;
+mod mpc;
 mod stats;
 mod util;
