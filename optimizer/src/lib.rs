@@ -22,6 +22,7 @@ pub mod cycle;
 pub mod error;
 pub mod force;
 pub mod mpc;
+pub mod sim;
 pub mod stats;
 pub mod vehicle;
 

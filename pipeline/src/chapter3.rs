@@ -77,9 +77,10 @@ impl TraceCounts {
         self.filter.used()
     }
 
-    /// All dropped segments (too short for segmentation or for the filter padding).
+    /// All dropped segments (too short or too irregular for segmentation, or too short for the
+    /// filter padding).
     pub fn segments_dropped(&self) -> u64 {
-        self.segment.dropped_short + self.filter.dropped_too_short
+        self.segment.dropped_short + self.segment.dropped_irregular + self.filter.dropped_too_short
     }
 
     /// Why nothing of the trace(s) reached detection, as a sentence for the manifest; `None`
@@ -102,13 +103,15 @@ impl TraceCounts {
         if s.segments == 0 {
             return Some(format!(
                 "no segment of at least {} s: {} valid samples ({} invalid, {} duplicate timestamps) in {} piece(s) \
-                 split at {} gap(s), all too short",
+                 split at {} gap(s): {} too short, {} too irregular to resample",
                 settings.segment.min_segment_s,
                 s.samples_in - invalid - s.duplicates,
                 invalid,
                 s.duplicates,
+                s.gaps + 1,
+                s.gaps,
                 s.dropped_short,
-                s.gaps
+                s.dropped_irregular
             ));
         }
         Some(format!(
@@ -187,6 +190,7 @@ pub fn process_trace(trace: &Trace, settings: &Chapter3Settings, keep_filtered: 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
 
     fn decel_trace(rate_hz: f64, rate_mps2: f64, v1: f64, v2: f64) -> Trace {
         let dt_us = (1e6 / rate_hz) as i64;
@@ -310,6 +314,7 @@ mod tests {
                 ("unfiltered_nyquist", fc.unfiltered_nyquist),
                 ("dropped_too_short", fc.dropped_too_short),
             ];
+            assert_eq!(sc.dropped_irregular, 0, "{}", t.name);
             for (k, v) in got {
                 assert_eq!(Some(&v), case.counts.get(k), "{}: count {k}", t.name);
             }
@@ -376,7 +381,7 @@ mod tests {
         assert_eq!(
             r1.counts.unusable_reason(&d).unwrap(),
             "no segment of at least 10 s: 1 valid samples (0 invalid, 0 duplicate timestamps) in 1 piece(s) \
-             split at 0 gap(s), all too short"
+             split at 0 gap(s): 1 too short, 0 too irregular to resample"
         );
         // a 10 s segment at 0.8 Hz with a 0.1 Hz cut-off: kept by segmentation, but its
         // 9 samples are ≤ padlen 9 of an order-2 filter → dropped by the filter stage
@@ -399,6 +404,43 @@ mod tests {
         total += r.counts;
         total += &r.counts;
         assert_eq!(total.filter.dropped_too_short, 2);
+    }
+
+    proptest::proptest! {
+        /// Garbage in (shuffled, duplicated, NaN, negative, too fast, gaps): no panic, no
+        /// error, and the books balance.
+        #[test]
+        fn any_trace_is_processed_and_accounted_for(
+            samples in proptest::collection::vec(
+                (0i64..4_000_000, proptest::prop_oneof![
+                    8 => 0.0f64..30.0,
+                    1 => proptest::prop_oneof![Just(f64::NAN), Just(-1.0), Just(80.0), Just(f64::INFINITY)],
+                ]),
+                0..500),
+            step_us in proptest::prop_oneof![Just(10_000i64), Just(50_000), Just(1_000_000)],
+        ) {
+            let trace = Trace {
+                vehicle_id: "v".into(),
+                trip_id: "t".into(),
+                ts_us: samples.iter().map(|s| s.0 / 1000 * step_us).collect(),
+                speed_mps: samples.iter().map(|s| s.1).collect(),
+            };
+            let st = Chapter3Settings::default();
+            let r = process_trace(&trace, &st, true).unwrap();
+            let c = &r.counts;
+            prop_assert_eq!(c.segment.samples_in, samples.len() as u64);
+            prop_assert!(c.segment.samples_used() <= c.segment.samples_in);
+            prop_assert_eq!(c.segment.segments, c.filter.filtered + c.filter.unfiltered_nyquist + c.filter.dropped_too_short);
+            prop_assert_eq!(c.segment.segments + c.segment.dropped_short + c.segment.dropped_irregular,
+                if c.segment.samples_in == c.segment.invalid() { 0 } else { c.segment.gaps + 1 });
+            prop_assert_eq!(c.detect.kept, r.decelerations.len() as u64);
+            prop_assert_eq!(r.filtered.as_ref().map(|f| f.len() as u64), Some(c.segments_used()));
+            prop_assert_eq!(c.unusable_reason(&st).is_none(), c.segments_used() > 0);
+            for d in &r.decelerations {
+                prop_assert!(d.t_start_us < d.t_end_us && d.rate_mps2 > 0.0);
+                prop_assert!(d.bin1 >= d.bin2 + 2);
+            }
+        }
     }
 
     #[test]

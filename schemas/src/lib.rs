@@ -90,6 +90,36 @@ pub const FLEET_LOG: Table = Table {
     ],
 };
 
+/// Reference cycle (input or output of `corridor corridor`): rows as in VECTO `.vdri`.
+pub const REFERENCE_CYCLE: Table = Table {
+    name: "reference_cycle",
+    version: 1,
+    doc: "Reference cycle v_r(s) (thesis 3.2). Row i holds from s_m[i] to the next row; a row with v_ref_mps = 0 is a stop at that point (the truck then drives on at the next positive target speed). Sparse rows (VECTO style) or a uniform grid.",
+    columns: &[
+        col("s_m", Float64, "m", "Distance from the start, strictly increasing."),
+        col("v_ref_mps", Float64, "m/s", "Target speed; 0 at a stop."),
+        col("grade", Float64, "-", "Road grade tan α (rise over run), holds to the next row."),
+        col("alt_m", Float64, "m", "Altitude; null or NaN everywhere: integrated from the grade."),
+        col("stop_s", Float64, "s", "Standing time at a stop (0 elsewhere)."),
+    ],
+};
+
+/// Driving corridor (output of `corridor corridor`, input of the optimisers).
+pub const CORRIDOR: Table = Table {
+    name: "corridor",
+    version: 1,
+    doc: "Driving corridor v_lo(s) ≤ v ≤ v_hi(s) on a uniform distance grid (thesis 3.3.1, eq. 3.3).",
+    columns: &[
+        col("s_m", Float64, "m", "Distance from the start, uniform grid."),
+        col("v_ref_mps", Float64, "m/s", "Reference speed v_r(s); 0 at stops."),
+        col("v_lo_mps", Float64, "m/s", "Lower bound v_lo(s)."),
+        col("v_hi_mps", Float64, "m/s", "Upper bound v_hi(s)."),
+        col("grade", Float64, "-", "Road grade tan α over [s, s + ds)."),
+        col("alt_m", Float64, "m", "Altitude."),
+        col("section", UInt32, "", "Stop-to-stop section index (a stop ends its section)."),
+    ],
+};
+
 /// One row per kept deceleration (output of `corridor stats`).
 pub const DECELERATIONS: Table = Table {
     name: "decelerations",
@@ -147,6 +177,59 @@ pub const FILTERED: Table = Table {
         col("speed_mps", Float64, "m/s", "Resampled (unfiltered) speed."),
         col("speed_filtered_mps", Float64, "m/s", "Filtered speed (equal to speed_mps when the segment was used unfiltered)."),
         col("filtered", Bool, "", "false when the cut-off was at or above the segment's Nyquist frequency."),
+    ],
+};
+
+/// One input of `manifest.json` (JSON, not Parquet: the objects of its `inputs` array; the
+/// run totals have the same `counts`).
+pub const MANIFEST_INPUT: Table = Table {
+    name: "manifest_input",
+    version: 1,
+    doc: "One entry of `manifest.json` `inputs` (JSON). Every input file is listed; `counts` holds the summary counts below plus `detail` (per-stage counts).",
+    columns: &[
+        col("path", Utf8, "", "Input file as given or discovered."),
+        col("format", Utf8, "", "`parquet` or `mcap`."),
+        col("status", Utf8, "", "`ok` (used) or `rejected` (not used)."),
+        col("reason", Utf8, "", "Why the file was rejected; null when ok."),
+        col("warnings", Utf8, "", "List of problems that did not stop the file from being used."),
+        col("counts.rows", UInt64, "-", "Rows (Parquet) or messages (MCAP) read."),
+        col("counts.rows_time_null", UInt64, "-", "Rows dropped at ingest because their time was null."),
+        col("counts.trips", UInt64, "-", "Trips (vehicle_id, trip_id)."),
+        col("counts.trips_unused", UInt64, "-", "Trips without a usable segment."),
+        col("counts.samples", UInt64, "-", "Samples handed to the chapter 3 stages."),
+        col("counts.samples_invalid", UInt64, "-", "Samples dropped as NaN, negative or above max_speed_mps."),
+        col("counts.samples_duplicate_ts", UInt64, "-", "Samples dropped for a duplicated timestamp (first kept)."),
+        col("counts.samples_out_of_order", UInt64, "-", "Samples out of time order (sorted)."),
+        col("counts.segments", UInt64, "-", "Segments kept by segmentation."),
+        col("counts.segments_used", UInt64, "-", "Segments that reached detection."),
+        col("counts.segments_dropped", UInt64, "-", "Segments dropped (too short, irregular, too short for the filter)."),
+        col("counts.segments_unfiltered", UInt64, "-", "Segments used unfiltered (cut-off ≥ Nyquist)."),
+        col("counts.decelerations_kept", UInt64, "-", "Decelerations in the statistics."),
+        col("counts.decelerations_discarded", UInt64, "-", "Map reason → count: same_bin, adjacent_bin, zero_duration."),
+        col("counts.detail", Utf8, "", "Per-stage counts (segment, filter, detect) as written by the chapter 3 stages."),
+    ],
+};
+
+/// Forward-simulation trajectory of `corridor simulate` (`trajectory.parquet`): one row per
+/// distance node; controls are those of the step that starts at the node.
+pub const SIM_TRAJECTORY: Table = Table {
+    name: "sim_trajectory",
+    version: 1,
+    doc: "Forward simulation (`corridor simulate`): state per distance node, controls of the step from it.",
+    columns: &[
+        col("s_m", Float64, "m", "Distance from the start."),
+        col("t_s", Float64, "s", "Time from the start (stop times included)."),
+        col("v_mps", Float64, "m/s", "Simulated speed."),
+        col("v_target_mps", Float64, "m/s", "Reference driver's target speed (cycle speed with deceleration envelopes, 0 at stops)."),
+        col("grade", Float64, "-", "Road grade of the step, rise over run."),
+        col("alt_m", Float64, "m", "Altitude relative to the start."),
+        col("gear", UInt32, "", "Gear of the step (0 = neutral)."),
+        col("mode", Utf8, "", "neutral | gear | launch (clutch slipping) | shift (τ_g, no fuel) | force (chapter 4 model)."),
+        col("engine_speed_rpm", Float64, "1/min", "Engine speed at the node."),
+        col("t_fw_nm", Float64, "N·m", "Flywheel torque of the step (force-only vehicles: tractive force in N)."),
+        col("f_traction_n", Float64, "N", "Driveline force at the wheels (negative: engine braking)."),
+        col("f_brake_n", Float64, "N", "Service brake force (magnitude)."),
+        col("fuel_g", Float64, "g", "Cumulative fuel at the node."),
     ],
 };
 
@@ -213,7 +296,18 @@ pub const MPC_TRAJECTORY: Table = Table {
 
 /// Every table in the project, in flow order (for TABLES.md).
 pub fn all_tables() -> Vec<&'static Table> {
-    vec![&FLEET_LOG, &FILTERED, &DECELERATIONS, &DECELERATION_STATS, &MPC_SAVINGS, &MPC_TRAJECTORY]
+    vec![
+        &FLEET_LOG,
+        &FILTERED,
+        &DECELERATIONS,
+        &DECELERATION_STATS,
+        &MANIFEST_INPUT,
+        &REFERENCE_CYCLE,
+        &CORRIDOR,
+        &SIM_TRAJECTORY,
+        &MPC_SAVINGS,
+        &MPC_TRAJECTORY,
+    ]
 }
 
 /// Renders TABLES.md.

@@ -7,3 +7,7 @@ mod merge_prop;
 mod mpc;
 mod stats;
 mod util;
+
+mod simulate;
+mod corridor;
+

@@ -57,7 +57,9 @@ fn golden_hd_time() {
     }
     // sample-data/stats/deceleration_stats.parquet (read by later stages) is this table.
     let committed = root().join("sample-data/stats/deceleration_stats.parquet");
-    if std::env::var_os("GOLDEN_BLESS").is_some() {
+    // (Rewritten only when the table changed: its digest metadata names temp paths and mtimes.)
+    let current = corridor_pipeline::stats_table::read_stats(&committed).ok().map(|s| s.table);
+    if std::env::var_os("GOLDEN_BLESS").is_some() && current.as_ref() != Some(&o.table) {
         std::fs::create_dir_all(committed.parent().unwrap()).unwrap();
         std::fs::copy(out.join("deceleration_stats.parquet"), &committed).unwrap();
     }
@@ -73,6 +75,23 @@ fn golden_hd_time() {
     assert_eq!((decel.bin_width_kmh, decel.top_kmh), (5.0, 90.0));
     let filtered = read_parquet(&out.join("filtered.parquet")).unwrap();
     assert_eq!(filtered.height() as u64, o.manifest.totals.detail.segment.samples_out);
+    // 1 Hz cycles are used unfiltered (speed_filtered = speed), 10 Hz ones are filtered.
+    let flag = filtered.column("filtered").unwrap().bool().unwrap().clone();
+    let raw = filtered.column("speed_mps").unwrap().f64().unwrap().clone();
+    let low = filtered.column("speed_filtered_mps").unwrap().f64().unwrap().clone();
+    let (mut same_unfiltered, mut n_unfiltered, mut differ_filtered) = (0, 0, 0);
+    for i in 0..filtered.height() {
+        let (f, a, b) = (flag.get(i).unwrap(), raw.get(i).unwrap(), low.get(i).unwrap());
+        if f {
+            differ_filtered += usize::from((a - b).abs() > 1e-6);
+        } else {
+            n_unfiltered += 1;
+            same_unfiltered += usize::from(a == b);
+        }
+    }
+    assert!(n_unfiltered > 0 && same_unfiltered == n_unfiltered);
+    assert!(differ_filtered > 1000, "{differ_filtered}");
+    assert_eq!(o.manifest.totals.segments_unfiltered, 12);
 }
 
 /// Per-file tables merged with `--merge` equal the table of one run over all files.
@@ -179,4 +198,17 @@ fn trips_split_at_long_gaps() {
     assert_eq!(o.manifest.inputs[0].status, InputStatus::Ok);
     assert_eq!(o.manifest.totals.trips, 2);
     assert_eq!(o.table.total_count(), 2);
+}
+
+/// Running twice with the output inside the input tree does not read the outputs as logs.
+#[test]
+fn outputs_inside_the_input_tree_are_not_inputs() {
+    let dir = tmp("out-inside");
+    let (ts, v) = good_trace();
+    write_log(&dir.join("logs/a.parquet"), "a", "1", &ts, &v);
+    let c = cfg(vec![dir.join("logs").display().to_string()], &dir.join("logs/stats"));
+    for _ in 0..2 {
+        let o = run_stats(&c).unwrap();
+        assert_eq!((o.exit_code, o.manifest.inputs.len()), (0, 1), "{:?}", o.messages);
+    }
 }
