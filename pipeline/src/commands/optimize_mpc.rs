@@ -9,6 +9,7 @@
 //! - `h<horizon_m>_<regen|noregen>/trajectory.parquet` (table `mpc_trajectory`) per horizon;
 //! - `speed_profiles.svg`: speed against distance for every horizon inside the corridor on the
 //!   stretch where the horizons differ most (thesis figure 4.9);
+//! - `corridor.parquet` (table `corridor`): the corridor the controller keeps;
 //! - `offline_curve.parquet`: the offline optimum's energy against trip time (β sweep), from
 //!   which `rel_to_optimum` interpolates at each MPC run's trip time.
 
@@ -60,11 +61,8 @@ pub struct Args {
     pub settings: Option<PathBuf>,
 }
 
-/// The force model of a preset (`thesis-ch4` is Table 4.1 and needs no file).
+/// The chapter 4 force model of a vehicle preset or TOML file (`thesis-ch4`: Table 4.1).
 fn force_model(name: &str) -> anyhow::Result<ForceModel> {
-    if name == "thesis-ch4" {
-        return Ok(ForceModel::default());
-    }
     let v = corridor_optimizer::vehicle::Vehicle::load(name).with_context(|| format!("vehicle `{name}`"))?;
     Ok(v.force)
 }
@@ -176,18 +174,25 @@ struct Row {
 /// Runs the command.
 pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
     let model = force_model(&args.vehicle)?;
-    let cycle = corridor_optimizer::cycle::ReferenceCycle::from_vdri_file(&args.cycle)
+    let cycle = crate::cycle::read_reference_cycle(&args.cycle)
         .with_context(|| format!("reading cycle {}", args.cycle.display()))?;
-    let table = crate::stats_table::read_decel_table(&args.stats)
+    let table = crate::corridor::read_decel_stats(&args.stats)
         .with_context(|| format!("reading statistics {}", args.stats.display()))?;
     let csettings = corridor_optimizer::corridor::CorridorSettings::chapter4(args.dv_kmh, args.nsigma)?;
     let build = corridor_optimizer::corridor::build_corridor(&cycle, &table, &model, &csettings)
         .context("building the corridor")?;
     if !g.quiet {
-        for issue in &build.issues {
-            eprintln!("corridor issue: {issue:?}");
+        for line in crate::corridor::describe_build(&build) {
+            eprintln!("corridor: {line}");
         }
     }
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let corridor_json = serde_json::json!({
+        "corridor": csettings, "cycle": args.cycle.display().to_string(),
+        "stats": args.stats.display().to_string(), "vehicle": args.vehicle,
+    })
+    .to_string();
+    crate::corridor::write_corridor(&args.out.join("corridor.parquet"), &build.corridor, corridor_json)?;
     let corridor = build.corridor;
     let mut base: MpcSettings = match &args.settings {
         Some(p) => toml::from_str(&std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
