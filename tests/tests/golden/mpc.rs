@@ -42,8 +42,11 @@ fn check(c: &Corridor, regen: bool, plant_mass: f64) {
     let st = MpcSettings { horizon_m: 1000.0, regen, beta_w: m.beta_for_speed(50.0 / 3.6), ..MpcSettings::default() };
     let run = run_closed_loop(c, &m, &plant, &st, &mut |_, _| {}).unwrap();
     let n_steps = run.s_m.len() - 1;
-    for st in run.steps.iter().filter(|s| s.status.label().starts_with("fallback")).take(5) {
-        eprintln!("fallback {}", st.status.label());
+    for (i, st) in run.steps.iter().enumerate().filter(|(_, s)| s.status.label().starts_with("fallback")) {
+        eprintln!(
+            "fallback at {:.0} m: {}, v {:.1} km/h in [{:.1}, {:.1}] km/h",
+            st.s_m, st.status.label(), run.v_mps[i] * 3.6, run.v_lo_mps[i] * 3.6, run.v_hi_mps[i] * 3.6
+        );
     }
     eprintln!(
         "regen {regen} mass ×{plant_mass}: {} steps, {:.2} MJ, {:.0} s, fallbacks {}, {:?}, solve median {:.2} ms p99 {:.2} ms",
