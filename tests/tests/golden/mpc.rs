@@ -73,6 +73,14 @@ fn check(c: &Corridor, regen: bool, plant_mass: f64) {
 // PrimalInfeasible QP and use the fallback (1 node 0.19 km/h above v_hi). The corridor builder
 // reports no issue for this stretch, and the unit tests with a flat table pass, so the suspect is
 // the QP's 20 m discretisation/linearisation of the steep stop decelerations of the real table.
+// Diagnosis: the fallbacks are contiguous from 820 m to 1796 m, i.e. every step whose 1000 m
+// horizon reaches the stops at 1632 m and 1776 m. Right after those stops the chapter 4 corridor's
+// lower bound IS the full-power envelope (the plant lands exactly on v_lo: 18.9 km/h at 1650 m,
+// 21.2 km/h at 1796 m), so the QP (conservative power tangent, step-averaged grade) is infeasible
+// by a hair. With the corridor built at `accel_power_fraction = 0.95` the same run has 0
+// fallbacks, but still 1 node 0.19 km/h above v_hi (and 300 m of in-step excursion, max
+// 5.1 km/h), so the assertions below still fail. Fix candidates: relax k_lo after a stop to what
+// the QP's own dynamics reach at full power (grid.rs), or soft lower bounds.
 // Run: cargo test -p corridor-tests --test golden -- --ignored mpc::
 #[test]
 #[ignore = "known failure: 51/205 fallbacks (PrimalInfeasible) on the real-stats corridor; see comment"]
