@@ -1,9 +1,10 @@
-//! Benchmarks of `corridor-optimizer` (criterion, `cargo bench -p corridor-optimizer`); one
-//! module per solver with its group.
+//! Benchmarks of `corridor-optimizer` (criterion; `cargo bench -p corridor-optimizer`). One module
+//! per solver with its group; results are recorded in BENCHMARKS.md.
 
 use criterion::{criterion_group, criterion_main};
 
 mod dp;
+mod mpc;
 
-criterion_group!(benches, dp::bench);
+criterion_group!(benches, dp::bench, mpc::bench);
 criterion_main!(benches);

@@ -23,6 +23,7 @@ pub mod dp;
 pub mod error;
 pub mod force;
 pub mod heuristic;
+pub mod mpc;
 pub mod sim;
 pub mod stats;
 pub mod vehicle;

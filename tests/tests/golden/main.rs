@@ -4,6 +4,7 @@
 mod bad_input;
 mod fixtures;
 mod merge_prop;
+mod mpc;
 mod stats;
 mod util;
 
