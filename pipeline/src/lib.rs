@@ -20,8 +20,10 @@ pub mod cli;
 pub mod commands;
 pub mod ingest;
 pub mod error;
+pub mod fleetlog;
 pub mod io;
 pub mod plot;
+pub mod synth;
 
 pub use error::{Error, Result};
 
