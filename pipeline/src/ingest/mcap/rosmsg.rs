@@ -229,6 +229,8 @@ impl MsgSchema {
 
     /// Adds built-in definitions for referenced types the schema text did not define.
     fn resolve(&mut self) -> Result<(), String> {
+        // Every type reachable from the root, defined in the text or not, is visited once.
+        let mut seen = std::collections::HashSet::from([self.root.clone()]);
         let mut todo = vec![self.root.clone()];
         while let Some(n) = todo.pop() {
             let Some(fields) = self.defs.get(&n) else {
@@ -243,7 +245,7 @@ impl MsgSchema {
             };
             for f in fields.clone() {
                 if let Ty::Msg(m) = &f.ty
-                    && !self.defs.contains_key(m)
+                    && seen.insert(m.clone())
                 {
                     todo.push(m.clone());
                 }

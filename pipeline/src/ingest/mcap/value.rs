@@ -103,6 +103,7 @@ pub fn from_json(v: &serde_json::Value) -> Val {
 
 /// Converts a decoded protobuf message; unset proto3 scalars read as their default (0).
 pub fn from_protobuf(m: &prost_reflect::DynamicMessage) -> Val {
+    use prost_reflect::ReflectMessage;
     Val::Msg(m.descriptor().fields().map(|fd| (fd.name().to_string(), from_pb_value(&m.get_field(&fd)))).collect())
 }
 
