@@ -669,7 +669,16 @@ mod tests {
                 }
                 let end = i - 2; // drop the last (clamped) step
                 if end > start + 40 {
-                    rates.push((vs[start] - vs[end]) / ((end - start) as f64 * dt));
+                    let rate = (vs[start] - vs[end]) / ((end - start) as f64 * dt);
+                    // A run can hold two back-to-back events (brake to a target, then at once
+                    // towards the next lower one): keep only single ramps, whose samples stay
+                    // within the quantisation (1/256 km/h ≈ 0.0011 m/s) of the straight line.
+                    let max_dev = (start..=end)
+                        .map(|j| (vs[j] - (vs[start] - rate * (j - start) as f64 * dt)).abs())
+                        .fold(0.0f64, f64::max);
+                    if max_dev < 0.003 {
+                        rates.push(rate);
+                    }
                 }
             }
             i += 1;
