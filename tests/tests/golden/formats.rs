@@ -3,7 +3,6 @@
 
 use corridor_pipeline::ingest::Trace;
 use corridor_pipeline::ingest::mcap::{McapOptions, read_mcap};
-use polars::prelude::*;
 use std::path::{Path, PathBuf};
 
 fn fleet_dir() -> PathBuf {
@@ -18,7 +17,7 @@ fn parquet_trace(path: &Path) -> Trace {
     let trip = s("trip_id");
     let veh = veh.str().unwrap();
     let trip = trip.str().unwrap();
-    assert!(veh.into_iter().all(|v| v == veh.get(0)) && trip.into_iter().all(|t| t == trip.get(0)), "{}: one trip per file", path.display());
+    assert!((0..veh.len()).all(|i| veh.get(i) == veh.get(0) && trip.get(i) == trip.get(0)), "{}: one trip per file", path.display());
     Trace {
         vehicle_id: veh.get(0).unwrap().to_string(),
         trip_id: trip.get(0).unwrap().to_string(),
@@ -77,8 +76,13 @@ fn parquet_and_every_mcap_encoding_give_identical_statistics() {
     }
     let (_, want) = &tables[0];
     assert!(want.bins.iter().map(|b| b.count).sum::<u64>() > 50, "too few decelerations: {want:?}");
+    // Bit-identical (Σ is NaN for single-deceleration bins, so compare bit patterns, not `==`).
+    let key = |t: &corridor_optimizer::stats::DecelTable| -> Vec<(u32, u32, u64, u64, u64)> {
+        t.bins.iter().map(|b| (b.bin1, b.bin2, b.count, b.dmu_mps2.to_bits(), b.sigma_mps2.to_bits())).collect()
+    };
     for (variant, got) in &tables[1..] {
-        assert_eq!(got, want, "{variant} differs from parquet");
+        assert_eq!((got.bin_width_kmh, got.top_kmh), (want.bin_width_kmh, want.top_kmh), "{variant}: binning");
+        assert_eq!(key(got), key(want), "{variant} differs from parquet");
     }
     let _ = std::fs::remove_dir_all(&tmp);
 }
