@@ -10,3 +10,5 @@ mod util;
 mod simulate;
 mod corridor;
 
+mod formats;
+mod synth_truth;

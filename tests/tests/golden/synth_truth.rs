@@ -35,7 +35,8 @@ fn synth(out: &Path, vehicles: u32, hours: f64, format: FleetFormat) {
 /// |dµ − µ| ≤ 3 %·µ + 4·σ/√n and |Σ − σ| ≤ 10 %·σ + 4·σ/√(2(n−1)). Returns the bins checked.
 fn check(dir: &Path, min_count: u64) -> usize {
     let out: PathBuf = dir.join("stats");
-    let mut cfg = StatsConfig::new(vec![dir.join("logs").to_string_lossy().into_owned()], &out);
+    // The vehicle partitions only: truth.parquet next to them is not a fleet log.
+    let mut cfg = StatsConfig::new(vec![dir.join("logs/vehicle_id=*").to_string_lossy().into_owned()], &out);
     cfg.quiet = true;
     let outcome = run_stats(&cfg).unwrap();
     assert_eq!(outcome.exit_code, 0, "{:?}", outcome.messages);
@@ -74,10 +75,11 @@ fn check(dir: &Path, min_count: u64) -> usize {
 fn small_synthetic_fleet_recovers_the_truth_within_sampling_error() {
     let dir = std::env::temp_dir().join(format!("corridor-tests-{}-synth-small", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    synth(&dir.join("logs"), 2, 1.5, FleetFormat::Parquet);
+    // 20 vehicle-hours: ~500 decelerations, the busiest bin pairs hold 15–30 each.
+    synth(&dir.join("logs"), 10, 2.0, FleetFormat::Parquet);
     assert!(dir.join("logs/truth.parquet").exists() && dir.join("logs/truth.csv").exists());
-    let checked = check(&dir, 30);
-    assert!(checked >= 3, "only {checked} bins with ≥ 30 decelerations");
+    let checked = check(&dir, 15);
+    assert!(checked >= 3, "only {checked} bins with ≥ 15 decelerations");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -86,7 +88,8 @@ fn small_synthetic_fleet_recovers_the_truth_within_sampling_error() {
 fn synthetic_ground_truth_is_recovered() {
     let dir = std::env::temp_dir().join(format!("corridor-tests-{}-synth-large", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    synth(&dir.join("logs"), 40, 10.0, FleetFormat::Parquet);
+    // 1600 vehicle-hours (~40 000 decelerations; ~2.5 % of them in the busiest bin pairs).
+    synth(&dir.join("logs"), 40, 40.0, FleetFormat::Parquet);
     let checked = check(&dir, 1000);
     assert!(checked >= 3, "only {checked} bins with ≥ 1000 decelerations: enlarge the fleet");
     let _ = std::fs::remove_dir_all(&dir);
