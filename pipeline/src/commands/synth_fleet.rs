@@ -5,7 +5,9 @@
 //! `DIR/vehicle_id=V/date=D/<trip_id>.mcap` (one file per trip), plus `DIR/truth.parquet` and
 //! `DIR/truth.csv` (bin1, bin2, v1/v2 bin edges, dmu_mps2, sigma_mps2 and the moments of the
 //! rates actually drawn) and `DIR/synth.json` (settings, counts). Written vehicle-day by
-//! vehicle-day, so the fleet size is bounded by disk, not memory.
+//! vehicle-day, so the fleet size is bounded by disk, not memory. Run `corridor stats` on the
+//! vehicle partitions (`'DIR/vehicle_id=*'`): `truth.parquet` is not a fleet log and would be
+//! rejected (exit code 3) when `DIR` itself is given.
 
 use crate::fleetlog::{FleetFormat, write_traces};
 use crate::ingest::Trace;
