@@ -13,3 +13,5 @@ mod corridor;
 mod dp;
 
 mod highway;
+mod formats;
+mod synth_truth;
