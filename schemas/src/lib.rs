@@ -292,6 +292,9 @@ pub const DP_SAVINGS: Table = Table {
         col("energy_gear_change_j", Float64, "J", "Gear change loss."),
         col("energy_fuel_j", Float64, "J", "Fuel energy."),
         col("energy_combustion_j", Float64, "J", "Combustion loss."),
+    ],
+};
+
 /// Per-horizon results of `corridor optimize mpc` (thesis 4.5.2, figures 4.7/4.8).
 pub const MPC_SAVINGS: Table = Table {
     name: "mpc_savings",
