@@ -19,8 +19,10 @@
 
 pub mod corridor;
 pub mod cycle;
+pub mod energy_dp;
 pub mod error;
 pub mod force;
+pub mod pmp;
 pub mod stats;
 pub mod vehicle;
 

@@ -1,0 +1,1447 @@
+//! Energy-optimal speed inside a corridor by Pontryagin's maximum principle (thesis 4.2–4.3).
+//!
+//! Where it sits: `corridor::Corridor` + `force::ForceModel` + β → [`solve`] → [`PmpSolution`]
+//! (trajectory over distance, regime sequence with switch points, trip totals). The pipeline
+//! command `corridor optimize pmp` runs it over a grid of corridors (thesis 4.5.1); the MPC
+//! compares its closed loop against it; [`crate::energy_dp`] is the direct reference the tests
+//! check it against.
+//!
+//! # Problem (4.11–4.12)
+//!
+//! minimise ∫ (F_t + γ_r F_br + β √(m / 2K)) ds subject to dK/ds = F_t + F_b + F_w + F_g (4.1),
+//! the force limits (4.6, 4.8, 4.10) and the corridor K_l(s) ≤ K(s) ≤ K_u(s) (4.18–4.19), with
+//! K = 0 at both ends of every stop-to-stop section. Without regeneration γ_r = 0.
+//!
+//! # Adjoint and regimes (4.15–4.22, section 4.3.2)
+//!
+//! H = F_t (ψ − 1) + F_br (ψ − γ_r) + F_bl ψ − β √(m/2K) + (F_w + F_g) ψ; the adjoint follows
+//! dψ/ds = (1−ψ) ∂F_t/∂K + (γ_r−ψ) ∂F_br/∂K − ψ ∂F_bl/∂K − β √(m/(2K)³) + ψ ρA_f c_d/m + µ_u − µ_l
+//! (4.22, with F_w' = −ρA_f c_d/m). Maximising H gives [`Regime`]: ψ > 1 full power, ψ = 1 partial
+//! power, γ_r < ψ < 1 coasting, ψ = γ_r partial regeneration, 0 < ψ < γ_r full regeneration,
+//! ψ = 0 partial braking, ψ < 0 full braking ([`control_for_psi`]).
+//!
+//! # Partial arcs (4.3.3–4.3.5)
+//!
+//! Partial power holds the stabilisation energy K_s of (4.25) ([`stabilisation_energy`]) when it
+//! lies inside the corridor and the needed force is within [0, F_t,max]; otherwise it holds the
+//! lower bound (K_s ≤ K_l, 4.27) or the upper bound (K_u ≤ K_s, 4.26). Partial (regenerative)
+//! braking happens only on the upper bound (4.29a, 4.31a). Partial regeneration on the upper
+//! bound is used where the needed braking force is within the regenerative limit (4.3.4).
+//! [`classify_path`] applies these conditions interval by interval.
+//!
+//! Note on (4.28)–(4.29): with ψ = γ_r, (4.22) gives β √(m/(2K)³) = γ_r ρA_f c_d/m, so the
+//! stabilisation energy of regeneration is K_sr = K_s γ_r^(−2/3) > K_s ([`stabilisation_regen_energy`]);
+//! the "+" in the printed (4.29) is a sign slip.
+//!
+//! # Linking (4.3.6) and jumps (4.3.7)
+//!
+//! A section is built left to right from *anchor arcs* (partial power at K_s, K_l or K_u, and
+//! partial (regenerative) braking on K_u) joined by extremals of (4.1)+(4.22):
+//!
+//! * **Full-power links** leave the stop (K = 0) or an anchor in front of a climb the truck cannot
+//!   hold, and rejoin the anchor path where full power reaches it again.
+//! * **Coasting links** (coast, full regeneration) leave a ψ = 1 anchor at an exit point s₁ with
+//!   ψ = 1 and end where ψ returns to 1 exactly on the path (downhill, fig. 4.1) or where K meets
+//!   the upper bound exactly when ψ reaches the label of the braking arc there (before a stop or
+//!   a speed drop). s₁ is found by bisection ("linking by entry and exit points").
+//! * **Leaving the upper bound** after a braking arc, ψ may jump up (4.32: h_K = −1 for the
+//!   upper bound); the jump is found by shooting on ψ(s⁺) so that the coast ends with ψ = 1 on
+//!   the path.
+//! * **Short sections** whose full-power start never reaches a ψ = 1 anchor are solved by
+//!   shooting on the switch point from full power to coasting (equivalently on ψ(0)).
+//!
+//! On anchors ψ carries the value of the regime (1, γ_r or 0); on the constraint ψ jumps from
+//! the braking label up to 1 where braking on K_u ends (a positive jump on the upper bound).
+//!
+//! # What is partial (stated honestly)
+//!
+//! * Free-space partial regeneration at K_sr is not linked (links pass ψ = γ_r as full
+//!   regeneration); regenerative runs are therefore upper bounds on the true optimum.
+//! * A climb the truck cannot hold at K_s is taken with full power from the last admissible point
+//!   (no run-up before it); exact when the path lies on K_u, slightly suboptimal otherwise.
+//! * A link whose residual has no sign change is taken at the best end of its bracket and the
+//!   section is reported as [`SectionStatus::Approximate`] with the residual.
+//!
+//! Totals are computed from the K(s) samples on the corridor grid by [`evaluate`]: per interval
+//! the mean control u = ΔK/Δs − F_env(K̄), split into traction, regeneration and friction braking,
+//! and Δt = 2Δs/(v_i + v_{i+1}); the direct reference uses the same accounting.
+
+use crate::corridor::Corridor;
+use crate::force::ForceModel;
+use serde::{Deserialize, Serialize};
+
+/// The time weight β of (4.12), W.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Beta {
+    /// One β for the whole cycle.
+    Constant(f64),
+    /// One β per corridor point (the benchmark of 4.3.8 sets it per subsection from v_ref).
+    PerPoint(Vec<f64>),
+}
+
+impl Beta {
+    /// The benchmark's β of section 4.3.8: ρ A_f c_d v_ref³ (4.14) per point, where v_ref = 0 at
+    /// a stop takes the value of the nearest moving point of the same section.
+    pub fn from_reference(corridor: &Corridor, force: &ForceModel) -> Beta {
+        let n = corridor.len();
+        let mut b: Vec<f64> = corridor.v_ref_mps.iter().map(|&v| force.beta_for_speed(v.max(0.0))).collect();
+        // fill zeros from the previous moving point of the same section, then from the next one
+        for i in 1..n {
+            if b[i] <= 0.0 && b[i - 1] > 0.0 && corridor.section[i] == corridor.section[i - 1] {
+                b[i] = b[i - 1];
+            }
+        }
+        for i in (0..n.saturating_sub(1)).rev() {
+            if b[i] <= 0.0 && b[i + 1] > 0.0 && corridor.section[i] == corridor.section[i + 1] {
+                b[i] = b[i + 1];
+            }
+        }
+        Beta::PerPoint(b)
+    }
+
+    /// β at point `i`.
+    #[inline]
+    pub fn at(&self, i: usize) -> f64 {
+        match self {
+            Beta::Constant(b) => *b,
+            Beta::PerPoint(v) => v[i],
+        }
+    }
+}
+
+/// Settings of the PMP solver.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PmpSettings {
+    /// Time weight β (4.12), W.
+    pub beta: Beta,
+    /// Regenerative braking (4.9–4.10) with the model's γ_r; `false` sets γ_r = 0 in (4.12).
+    pub regen: bool,
+    /// Largest integration step of (4.1)+(4.22), m (RK4; default 0.5).
+    #[serde(default = "default_h_max")]
+    pub h_max_m: f64,
+    /// Bisection stops when the bracket is below this, m (exit points) (default 1e-3).
+    #[serde(default = "default_tol_s")]
+    pub tol_s_m: f64,
+}
+
+fn default_h_max() -> f64 {
+    0.5
+}
+fn default_tol_s() -> f64 {
+    1e-3
+}
+
+impl PmpSettings {
+    /// Settings with the documented defaults and the given β and regeneration switch.
+    pub fn new(beta: Beta, regen: bool) -> Self {
+        PmpSettings { beta, regen, h_max_m: default_h_max(), tol_s_m: default_tol_s() }
+    }
+
+    /// Checks the settings against a corridor.
+    pub fn validate(&self, corridor: &Corridor) -> crate::Result<()> {
+        if !(self.h_max_m.is_finite() && self.h_max_m > 0.0) {
+            return Err(crate::Error::invalid("h_max_m", format!("must be > 0, got {}", self.h_max_m)));
+        }
+        if !(self.tol_s_m.is_finite() && self.tol_s_m > 0.0) {
+            return Err(crate::Error::invalid("tol_s_m", format!("must be > 0, got {}", self.tol_s_m)));
+        }
+        match &self.beta {
+            Beta::Constant(b) if !(b.is_finite() && *b > 0.0) => {
+                return Err(crate::Error::invalid("beta", format!("must be finite and > 0, got {b}")));
+            }
+            Beta::PerPoint(v) if v.len() != corridor.len() => {
+                return Err(crate::Error::invalid("beta", format!("{} values for {} corridor points", v.len(), corridor.len())));
+            }
+            Beta::PerPoint(v) => {
+                if let Some(i) = v.iter().position(|b| !(b.is_finite() && *b > 0.0)) {
+                    return Err(crate::Error::invalid("beta", format!("must be > 0 everywhere; {} at s = {} m", v[i], corridor.s_m[i])));
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+}
+
+/// Validates a corridor for the chapter 4 solvers: equal lengths, strictly increasing s, bounds
+/// ordered and non-negative.
+pub fn validate_corridor(c: &Corridor) -> crate::Result<()> {
+    let n = c.len();
+    if n < 2 {
+        return Err(crate::Error::invalid("corridor", format!("needs at least 2 points, has {n}")));
+    }
+    for (name, len) in [("v_ref_mps", c.v_ref_mps.len()), ("v_lo_mps", c.v_lo_mps.len()), ("v_hi_mps", c.v_hi_mps.len()), ("grade", c.grade.len()), ("section", c.section.len())] {
+        if len != n {
+            return Err(crate::Error::invalid("corridor", format!("{name} has {len} values, s_m has {n}")));
+        }
+    }
+    for i in 0..n {
+        if i + 1 < n && !(c.s_m[i + 1] > c.s_m[i]) {
+            return Err(crate::Error::invalid("corridor", format!("s_m not strictly increasing at index {i} (s = {} m)", c.s_m[i])));
+        }
+        if !(c.v_lo_mps[i] >= 0.0 && c.v_hi_mps[i] >= c.v_lo_mps[i] - 1e-9 && c.v_hi_mps[i].is_finite()) {
+            return Err(crate::Error::invalid(
+                "corridor",
+                format!("bounds out of order at s = {} m: v_lo = {}, v_hi = {}", c.s_m[i], c.v_lo_mps[i], c.v_hi_mps[i]),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Regimes of section 4.3.2.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Regime {
+    /// ψ > 1: F_t = F_t,max(K).
+    FullPower,
+    /// ψ = 1: 0 ≤ F_t ≤ F_t,max, at K_s or on a bound.
+    PartialPower,
+    /// γ_r < ψ < 1: no force.
+    Coasting,
+    /// ψ = γ_r: partial regenerative braking (on the upper bound here).
+    PartialRegen,
+    /// 0 < ψ < γ_r: F_br = F_br,max(K).
+    FullRegen,
+    /// ψ = 0: friction braking beyond the regenerative limit (on the upper bound).
+    PartialBraking,
+    /// ψ < 0: F_b = F_b,max.
+    FullBraking,
+}
+
+impl Regime {
+    /// snake_case name used in tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            Regime::FullPower => "full_power",
+            Regime::PartialPower => "partial_power",
+            Regime::Coasting => "coasting",
+            Regime::PartialRegen => "partial_regen",
+            Regime::FullRegen => "full_regen",
+            Regime::PartialBraking => "partial_braking",
+            Regime::FullBraking => "full_braking",
+        }
+    }
+}
+
+/// Status of one section.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "kind")]
+pub enum SectionStatus {
+    /// Every link closed to tolerance.
+    Solved,
+    /// A link had no sign change in its residual; the trajectory is feasible but not an exact
+    /// extremal there.
+    Approximate { at_s_m: f64, residual: f64 },
+    /// The corridor cannot be followed (full power falls below K_l, or braking beyond F_b,max).
+    Infeasible { at_s_m: f64 },
+}
+
+/// Status of a whole solve.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "kind")]
+pub enum Status {
+    /// Every section solved.
+    Solved,
+    /// Some sections approximate (count and the first position).
+    Approximate { sections: usize, first_at_s_m: f64 },
+    /// At least one section infeasible (first position).
+    Infeasible { at_s_m: f64 },
+}
+
+impl Status {
+    /// Short label (`solved`, `approximate`, `infeasible`).
+    pub fn label(&self) -> &'static str {
+        match self {
+            Status::Solved => "solved",
+            Status::Approximate { .. } => "approximate",
+            Status::Infeasible { .. } => "infeasible",
+        }
+    }
+}
+
+/// A change of regime at `s_m`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Switch {
+    pub s_m: f64,
+    pub from: Regime,
+    pub to: Regime,
+}
+
+/// Totals over a trajectory (see [`evaluate`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Totals {
+    /// ∫ F_t ds, J.
+    pub energy_in_j: f64,
+    /// γ_r ∫ |F_br| ds (0 without regeneration), J.
+    pub energy_regen_j: f64,
+    /// energy_in − energy_regen, J.
+    pub energy_net_j: f64,
+    /// Driving time (stop dwell times excluded), s.
+    pub trip_time_s: f64,
+    /// ∫ |F_a| ds, J.
+    pub loss_air_j: f64,
+    /// ∫ |F_r| ds, J.
+    pub loss_roll_j: f64,
+    /// Friction braking plus the unrecovered (1 − γ_r) share of regenerative braking, J.
+    pub loss_brake_j: f64,
+    /// Cost (4.12): energy_net + ∫ β dt, J.
+    pub cost_j: f64,
+    /// Largest traction excess over F_t,max(K̄) found in any interval, N (≈ 0 for a feasible run).
+    pub max_traction_excess_n: f64,
+}
+
+/// Per-interval forces of a trajectory.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Forces {
+    /// Mean traction F_t per interval (len n − 1), N.
+    pub f_t_n: Vec<f64>,
+    /// Mean regenerative force F_br (≤ 0), N.
+    pub f_br_n: Vec<f64>,
+    /// Mean friction braking F_bl (≤ 0), N.
+    pub f_bl_n: Vec<f64>,
+}
+
+/// Accounting shared by PMP, the direct reference and anyone comparing against them: `k_j[i]`
+/// at `s_m[i]` of the corridor points `range`.
+pub fn evaluate(corridor: &Corridor, range: std::ops::Range<usize>, k_j: &[f64], force: &ForceModel, beta: &Beta, regen: bool) -> (Totals, Forces) {
+    let gamma = if regen { force.gamma_r } else { 0.0 };
+    let mut t = Totals::default();
+    let mut f = Forces::default();
+    let idx: Vec<usize> = range.collect();
+    for w in 0..idx.len().saturating_sub(1) {
+        let (i, j) = (idx[w], idx[w + 1]);
+        let h = corridor.s_m[j] - corridor.s_m[i];
+        let (ka, kb) = (k_j[w].max(0.0), k_j[w + 1].max(0.0));
+        let kbar = 0.5 * (ka + kb);
+        let g = corridor.grade[i];
+        let u = (kb - ka) / h - force.environment_force(kbar, g);
+        let (va, vb) = (force.speed(ka), force.speed(kb));
+        let dt = if va + vb > 0.0 { 2.0 * h / (va + vb) } else { f64::INFINITY };
+        let b = 0.5 * (beta.at(i) + beta.at(j));
+        let (ft, fbr, fbl) = if u >= 0.0 {
+            (u, 0.0, 0.0)
+        } else if regen {
+            let r = (-u).min(force.max_regen_force(kbar));
+            (0.0, -r, u + r)
+        } else {
+            (0.0, 0.0, u)
+        };
+        t.max_traction_excess_n = t.max_traction_excess_n.max(ft - force.max_tractive_force(kbar));
+        t.energy_in_j += ft * h;
+        t.energy_regen_j += gamma * (-fbr) * h;
+        t.trip_time_s += dt;
+        t.loss_air_j += force.air_coeff() * kbar * h;
+        t.loss_roll_j += -force.rolling_force(g) * h;
+        t.loss_brake_j += (-fbl + (1.0 - gamma) * (-fbr)) * h;
+        t.cost_j += (ft + gamma * fbr) * h + b * dt;
+        f.f_t_n.push(ft);
+        f.f_br_n.push(fbr);
+        f.f_bl_n.push(fbl);
+    }
+    t.energy_net_j = t.energy_in_j - t.energy_regen_j;
+    (t, f)
+}
+
+/// Result of one section.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SectionResult {
+    /// Section index (as in `Corridor::section`).
+    pub section: u32,
+    pub s_start_m: f64,
+    pub s_end_m: f64,
+    pub status: SectionStatus,
+    /// Number of links (extremals between anchors) in the section.
+    pub links: usize,
+    pub totals: Totals,
+}
+
+/// The PMP solution on the corridor grid.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PmpSolution {
+    /// Distance, m (the corridor grid).
+    pub s_m: Vec<f64>,
+    /// Kinetic energy K(s), J.
+    pub k_j: Vec<f64>,
+    /// Speed, m/s.
+    pub v_mps: Vec<f64>,
+    /// Adjoint ψ(s) (on anchors the regime's value; ψ(0⁺) of a stop may be large).
+    pub psi: Vec<f64>,
+    /// Regime on the interval starting at each point (the last point repeats the previous).
+    pub regime: Vec<Regime>,
+    /// Elapsed driving time at each point, s.
+    pub t_s: Vec<f64>,
+    /// Mean forces on the interval starting at each point (last repeats), N.
+    pub f_t_n: Vec<f64>,
+    pub f_br_n: Vec<f64>,
+    pub f_bl_n: Vec<f64>,
+    /// Regime changes.
+    pub switches: Vec<Switch>,
+    pub sections: Vec<SectionResult>,
+    pub totals: Totals,
+    pub status: Status,
+    /// Wall time of the solve, s.
+    pub solve_time_s: f64,
+}
+
+/// Stabilisation energy K_s of (4.25): β √(m/(2K)³) = ρ A_f c_d / m, J.
+pub fn stabilisation_energy(force: &ForceModel, beta: f64) -> f64 {
+    let ca = force.air_coeff();
+    0.5 * (force.mass_kg * beta * beta / (ca * ca)).cbrt()
+}
+
+/// Stabilisation energy of partial regeneration K_sr (ψ = γ_r in 4.22): K_s γ_r^(−2/3), J.
+pub fn stabilisation_regen_energy(force: &ForceModel, beta: f64) -> f64 {
+    stabilisation_energy(force, beta) * force.gamma_r.powf(-2.0 / 3.0)
+}
+
+/// Forces of the regime given by ψ (maximiser of 4.16), with its K-derivatives, for ψ off the
+/// singular values (1, γ_r, 0). Returns (F_t, F_br, F_bl, ∂F_t/∂K, ∂F_br/∂K, ∂F_bl/∂K).
+pub fn control_for_psi(force: &ForceModel, regen: bool, psi: f64, k: f64) -> (Regime, [f64; 6]) {
+    let k = k.max(1.0);
+    let sq = (force.mass_kg / 2.0).sqrt();
+    let gamma = if regen { force.gamma_r } else { 0.0 };
+    let ftmax = force.max_tractive_force(k);
+    let d_ft = if ftmax < force.f_t_max_n { -0.5 * force.p_max_w * sq * k.powf(-1.5) } else { 0.0 };
+    let (fbr_max, d_fbr) = if regen {
+        let r = force.max_regen_force(k);
+        // F_br = −P √(m/2K) → ∂F_br/∂K = +½ P √(m/2) K^(−3/2) when not capped
+        (r, if r < force.f_b_max_n { 0.5 * force.p_rb_max_w * sq * k.powf(-1.5) } else { 0.0 })
+    } else {
+        (0.0, 0.0)
+    };
+    if psi > 1.0 {
+        (Regime::FullPower, [ftmax, 0.0, 0.0, d_ft, 0.0, 0.0])
+    } else if psi > gamma {
+        (Regime::Coasting, [0.0; 6])
+    } else if psi > 0.0 {
+        (Regime::FullRegen, [0.0, -fbr_max, 0.0, 0.0, d_fbr, 0.0])
+    } else {
+        // full braking: total F_b,max, the regenerative part at its limit
+        (Regime::FullBraking, [0.0, -fbr_max, -(force.f_b_max_n - fbr_max), 0.0, d_fbr, -d_fbr])
+    }
+}
+
+/// Right-hand side of (4.1) and (4.22) off the constraints (µ_u = µ_l = 0).
+#[inline]
+fn rhs(force: &ForceModel, regen: bool, beta: f64, grade: f64, k: f64, psi: f64) -> (f64, f64) {
+    let gamma = if regen { force.gamma_r } else { 0.0 };
+    let (_, [ft, fbr, fbl, dft, dfbr, dfbl]) = control_for_psi(force, regen, psi, k);
+    let kk = k.max(1.0);
+    let dk = ft + fbr + fbl + force.environment_force(kk, grade);
+    let dpsi = (1.0 - psi) * dft + (gamma - psi) * dfbr - psi * dfbl
+        - beta * (force.mass_kg / (8.0 * kk * kk * kk)).sqrt()
+        + psi * force.air_coeff();
+    (dk, dpsi)
+}
+
+/// Class of one grid interval of the anchor path P = clamp(K_s, K_l, K_u) (4.3.3–4.3.5).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PathClass {
+    /// Partial power holds P (ψ = 1): at K_s, K_l or K_u.
+    PartialPower,
+    /// P lies on K_u and needs braking within F_b,max: partial regeneration (ψ = γ_r) when the
+    /// regenerative limit suffices, partial braking (ψ = 0) otherwise.
+    UpperBraking { psi: f64 },
+    /// Holding P needs more than F_t,max (a climb, a start from a stop).
+    NeedsMorePower,
+    /// Holding P needs braking off the upper bound (downhill at K_s or on K_l).
+    NeedsBraking,
+}
+
+/// Anchor path and its interval classes over points `i0..=i1` of a corridor.
+pub struct Path {
+    pub k_path: Vec<f64>,
+    pub k_lo: Vec<f64>,
+    pub k_hi: Vec<f64>,
+    pub class: Vec<PathClass>,
+    /// Needed force to hold K_u on each interval, N.
+    pub f_req_upper: Vec<f64>,
+}
+
+/// Applies the partial-arc conditions of 4.3.3–4.3.5 along a section.
+pub fn classify_path(c: &Corridor, i0: usize, i1: usize, force: &ForceModel, beta: &Beta, regen: bool) -> Path {
+    let n = i1 - i0 + 1;
+    let k_lo: Vec<f64> = (i0..=i1).map(|i| force.kinetic_energy(c.v_lo_mps[i])).collect();
+    let k_hi: Vec<f64> = (i0..=i1).map(|i| force.kinetic_energy(c.v_hi_mps[i]).max(force.kinetic_energy(c.v_lo_mps[i]))).collect();
+    let k_path: Vec<f64> = (0..n).map(|w| stabilisation_energy(force, beta.at(i0 + w)).clamp(k_lo[w], k_hi[w])).collect();
+    let mut class = Vec::with_capacity(n - 1);
+    let mut f_req_upper = Vec::with_capacity(n - 1);
+    for w in 0..n - 1 {
+        let i = i0 + w;
+        let h = c.s_m[i + 1] - c.s_m[i];
+        let g = c.grade[i];
+        let need = |ka: f64, kb: f64| (kb - ka) / h - force.environment_force(0.5 * (ka + kb), g);
+        let fu = need(k_hi[w], k_hi[w + 1]);
+        f_req_upper.push(fu);
+        let (ka, kb) = (k_path[w], k_path[w + 1]);
+        let f = need(ka, kb);
+        let kbar = 0.5 * (ka + kb);
+        let on_upper = (ka - k_hi[w]).abs() <= 1e-9 * k_hi[w].max(1.0) && (kb - k_hi[w + 1]).abs() <= 1e-9 * k_hi[w + 1].max(1.0);
+        let tol = 1e-6 * force.f_t_max_n;
+        let cls = if f >= -tol && f <= force.max_tractive_force(kbar) + tol {
+            PathClass::PartialPower
+        } else if f > 0.0 {
+            PathClass::NeedsMorePower
+        } else if on_upper && kbar > 0.0 {
+            let psi = if regen && -f <= force.max_regen_force(kbar) { force.gamma_r } else { 0.0 };
+            PathClass::UpperBraking { psi }
+        } else {
+            PathClass::NeedsBraking
+        };
+        class.push(cls);
+    }
+    Path { k_path, k_lo, k_hi, class, f_req_upper }
+}
+
+/// Where a link integration stopped.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Event {
+    /// ψ came back up to 1 (at position s with K).
+    PsiOne,
+    /// K reached the upper bound where holding it needs braking with label ψ.
+    Upper { label: f64 },
+    /// K reached the upper bound where no braking is needed (full-power rejoin on K_u).
+    UpperFree,
+    /// ψ fell to 0 off the constraint.
+    PsiZero,
+    /// K fell to the lower bound.
+    Lower,
+    /// The end of the section.
+    End,
+}
+
+/// One integrated link: samples at grid points after the start, and the event.
+struct LinkRun {
+    /// (grid offset w, K, ψ) at each grid point passed.
+    samples: Vec<(usize, f64, f64)>,
+    event: Event,
+    /// Position (section offset, fraction) and state at the event.
+    ev_w: usize,
+    ev_s: f64,
+    ev_k: f64,
+    ev_psi: f64,
+}
+
+struct Section<'a> {
+    c: &'a Corridor,
+    force: &'a ForceModel,
+    beta: &'a Beta,
+    regen: bool,
+    i0: usize,
+    path: Path,
+    h_max: f64,
+    tol_s: f64,
+}
+
+impl Section<'_> {
+    fn n(&self) -> usize {
+        self.path.k_path.len()
+    }
+    fn s(&self, w: usize) -> f64 {
+        self.c.s_m[self.i0 + w]
+    }
+    fn lerp(v: &[f64], w: usize, frac: f64) -> f64 {
+        if w + 1 >= v.len() {
+            return v[v.len() - 1];
+        }
+        v[w] + (v[w + 1] - v[w]) * frac
+    }
+    fn k_hi_at(&self, w: usize, frac: f64) -> f64 {
+        Self::lerp(&self.path.k_hi, w, frac)
+    }
+    fn k_lo_at(&self, w: usize, frac: f64) -> f64 {
+        Self::lerp(&self.path.k_lo, w, frac)
+    }
+    fn k_path_at(&self, w: usize, frac: f64) -> f64 {
+        Self::lerp(&self.path.k_path, w, frac)
+    }
+
+    /// Integrates (4.1)+(4.22) from position (w, frac) with (K, ψ). `forced_full_power`
+    /// integrates K under full power only (ψ is not used) and stops when K reaches the path at a
+    /// ψ = 1 anchor or the upper bound.
+    fn run(&self, w0: usize, frac0: f64, k0: f64, psi0: f64, forced_full_power: bool) -> LinkRun {
+        let n = self.n();
+        let mut samples = Vec::new();
+        let (mut k, mut psi) = (k0, psi0);
+        let mut w = w0;
+        let mut frac = frac0;
+        let scale_k = self.path.k_hi.iter().cloned().fold(1.0, f64::max);
+        let mut first = true;
+        while w + 1 < n {
+            let i = self.i0 + w;
+            let len = self.s(w + 1) - self.s(w);
+            let rem = len * (1.0 - frac);
+            let nsub = (rem / self.h_max).ceil().max(1.0) as usize;
+            let h = rem / nsub as f64;
+            let g = self.c.grade[i];
+            let beta = 0.5 * (self.beta.at(i) + self.beta.at(i + 1));
+            for sub in 0..nsub {
+                let f = |k: f64, p: f64| -> (f64, f64) {
+                    if forced_full_power {
+                        let kk = k.max(1.0);
+                        (self.force.max_tractive_force(kk) + self.force.environment_force(kk, g), 0.0)
+                    } else {
+                        rhs(self.force, self.regen, beta, g, k, p)
+                    }
+                };
+                let (a1, b1) = f(k, psi);
+                let (a2, b2) = f(k + 0.5 * h * a1, psi + 0.5 * h * b1);
+                let (a3, b3) = f(k + 0.5 * h * a2, psi + 0.5 * h * b2);
+                let (a4, b4) = f(k + h * a3, psi + h * b3);
+                let kn = (k + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)).max(0.0);
+                let pn = psi + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4);
+                let fr_a = frac + (1.0 - frac) * sub as f64 / nsub as f64;
+                let fr_b = frac + (1.0 - frac) * (sub + 1) as f64 / nsub as f64;
+                // events, located by linear interpolation inside the substep
+                let mut best: Option<(f64, Event)> = None;
+                let mut consider = |x: f64, e: Event| {
+                    if best.is_none_or(|(bx, _)| x < bx) {
+                        best = Some((x, e));
+                    }
+                };
+                let cross = |ga: f64, gb: f64| -> Option<f64> { (ga < 0.0 && gb >= 0.0).then(|| ga / (ga - gb)) };
+                let (hua, hub) = (k - self.k_hi_at(w, fr_a), kn - self.k_hi_at(w, fr_b));
+                if let Some(x) = cross(hua, hub).or_else(|| (first && sub == 0 && hua >= -1e-9 * scale_k && hub > hua).then_some(0.0)) {
+                    let lab = match self.path.class[w] {
+                        _ if self.path.f_req_upper[w] >= 0.0 => None,
+                        _ => Some(if self.regen && -self.path.f_req_upper[w] <= self.force.max_regen_force(kn) { self.force.gamma_r } else { 0.0 }),
+                    };
+                    consider(x, lab.map_or(Event::UpperFree, |label| Event::Upper { label }));
+                }
+                if forced_full_power {
+                    let anchor = matches!(self.path.class[w], PathClass::PartialPower | PathClass::UpperBraking { .. });
+                    if anchor {
+                        let (pa, pb) = (k - self.k_path_at(w, fr_a), kn - self.k_path_at(w, fr_b));
+                        if let Some(x) = cross(pa, pb).or_else(|| (pa >= 0.0).then_some(0.0)) {
+                            consider(x, Event::PsiOne);
+                        }
+                    }
+                } else {
+                    if let Some(x) = cross(psi - 1.0, pn - 1.0) {
+                        consider(x, Event::PsiOne);
+                    }
+                    if let Some(x) = cross(-psi, -pn) {
+                        consider(x, Event::PsiZero);
+                    }
+                }
+                let (hla, hlb) = (self.k_lo_at(w, fr_a) - k, self.k_lo_at(w, fr_b) - kn);
+                if let Some(x) = cross(hla - 1e-9 * scale_k, hlb - 1e-9 * scale_k) {
+                    consider(x, Event::Lower);
+                }
+                if let Some((x, e)) = best {
+                    let fr = fr_a + (fr_b - fr_a) * x;
+                    return LinkRun {
+                        samples,
+                        event: e,
+                        ev_w: w,
+                        ev_s: self.s(w) + fr * len,
+                        ev_k: k + (kn - k) * x,
+                        ev_psi: psi + (pn - psi) * x,
+                    };
+                }
+                k = kn;
+                psi = pn;
+                first = false;
+            }
+            w += 1;
+            frac = 0.0;
+            samples.push((w, k, psi));
+        }
+        LinkRun { samples, event: Event::End, ev_w: n - 1, ev_s: self.s(n - 1), ev_k: k, ev_psi: psi }
+    }
+
+    /// Residual of a coasting link (positive: left too late / ψ too high).
+    fn residual(&self, r: &LinkRun) -> f64 {
+        let scale_k = self.path.k_hi.iter().cloned().fold(1.0, f64::max);
+        let frac = ((r.ev_s - self.s(r.ev_w)) / (self.s((r.ev_w + 1).min(self.n() - 1)) - self.s(r.ev_w)).max(1e-12)).clamp(0.0, 1.0);
+        match r.event {
+            Event::PsiOne => (r.ev_k - self.k_path_at(r.ev_w, frac)) / scale_k,
+            Event::Upper { label } => r.ev_psi - label,
+            Event::UpperFree => 1.0,
+            Event::PsiZero => (r.ev_k - self.k_hi_at(r.ev_w, frac)) / scale_k - 1e-12,
+            Event::Lower => -1.0,
+            Event::End => -1.0,
+        }
+    }
+}
+
+/// Builder of one section's trajectory.
+struct Built {
+    k: Vec<f64>,
+    psi: Vec<f64>,
+    regime: Vec<Regime>,
+    links: usize,
+    status: SectionStatus,
+}
+
+/// Keeps the worst status of a section.
+fn note(b: &mut Built, st: SectionStatus) {
+    let rank = |s: &SectionStatus| match s {
+        SectionStatus::Solved => 0,
+        SectionStatus::Approximate { .. } => 1,
+        SectionStatus::Infeasible { .. } => 2,
+    };
+    if rank(&st) > rank(&b.status) {
+        b.status = st;
+    }
+}
+
+fn regime_of_psi(force: &ForceModel, regen: bool, psi: f64) -> Regime {
+    control_for_psi(force, regen, psi, 1e6).0
+}
+
+/// Solves one stop-to-stop section over corridor points i0..=i1.
+fn solve_section(sec: &Section) -> Built {
+    let n = sec.n();
+    let force = sec.force;
+    let regen = sec.regen;
+    let mut b = Built { k: vec![f64::NAN; n], psi: vec![f64::NAN; n], regime: vec![Regime::Coasting; n], links: 0, status: SectionStatus::Solved };
+    // where the current ψ = 1 stretch (full power or partial power) started: exits may be taken
+    // from it (short sections: switching from full power straight to coasting)
+    let mut exit_lo: usize = 0;
+    let mut w: usize = 0; // current grid offset; b.k[w] is set and the truck is on the path or at rest
+    b.k[0] = sec.path.k_path[0].min(sec.path.k_hi[0]);
+    let fill_run = |b: &mut Built, run: &LinkRun, full: bool| {
+        for &(ww, k, p) in &run.samples {
+            b.k[ww] = k;
+            b.psi[ww] = p;
+            b.regime[ww - 1] = if full { Regime::FullPower } else { regime_of_psi(force, regen, p) };
+        }
+    };
+    let mut guard = 0usize;
+    while w + 1 < n {
+        guard += 1;
+        if guard > 4 * n + 100 {
+            note(&mut b, SectionStatus::Approximate { at_s_m: sec.s(w), residual: f64::NAN });
+            break;
+        }
+        let on_path = (b.k[w] - sec.path.k_path[w]).abs() <= 1e-6 * sec.path.k_hi[w].max(1.0);
+        let cls = sec.path.class[w];
+        if !on_path || cls == PathClass::NeedsMorePower {
+            // full-power link from (w, K) until the path is reached at an anchor
+            let run = sec.run(w, 0.0, b.k[w], 2.0, true);
+            b.links += 1;
+            if b.psi[w].is_nan() {
+                b.psi[w] = 1.0;
+            }
+            b.regime[w] = Regime::FullPower;
+            fill_run(&mut b, &run, true);
+            match run.event {
+                Event::UpperFree => {
+                    w = enter_upper(sec, &mut b, &run);
+                    exit_lo = w;
+                }
+                Event::PsiOne => {
+                    let we = run.ev_w + 1;
+                    if we < n {
+                        b.k[we] = sec.path.k_path[we];
+                        b.regime[run.ev_w] = Regime::FullPower;
+                        w = we;
+                    } else {
+                        w = n - 1;
+                    }
+                    // full power reaching the path: ψ from backward integration (set below)
+                }
+                Event::Upper { .. } => {
+                    // full power hit the braking part of K_u before any ψ = 1 anchor: short-section
+                    // case, shoot on the switch point to coasting along this full-power curve
+                    let we = run.ev_w;
+                    let wstart = exit_lo;
+                    match link_coast(sec, &b, wstart, we.max(wstart)) {
+                        Some((wexit, run2, res)) => {
+                            fill_run(&mut b, &run2, false);
+                            b.links += 1;
+                            if res.abs() > 1e-3 {
+                                note(&mut b, SectionStatus::Approximate { at_s_m: sec.s(wexit), residual: res });
+                            }
+                            w = enter_upper(sec, &mut b, &run2);
+                            exit_lo = w;
+                            continue;
+                        }
+                        None => {
+                            note(&mut b, SectionStatus::Infeasible { at_s_m: sec.s(we) });
+                            w = follow_upper_fallback(sec, &mut b, we);
+                        }
+                    }
+                }
+                Event::Lower => {
+                    note(&mut b, SectionStatus::Infeasible { at_s_m: run.ev_s });
+                    let we = run.ev_w + 1;
+                    for x in w + 1..=we.min(n - 1) {
+                        if b.k[x].is_nan() {
+                            b.k[x] = sec.path.k_lo[x];
+                        }
+                    }
+                    w = we.min(n - 1);
+                }
+                Event::End => {
+                    w = n - 1;
+                }
+                Event::PsiZero => unreachable!(),
+            }
+            continue;
+        }
+        // on the path at an anchor
+        match cls {
+            PathClass::PartialPower => {
+                b.psi[w] = 1.0;
+                b.regime[w] = Regime::PartialPower;
+                // find the end of this partial-power stretch
+                let mut j = w;
+                while j + 1 < n && sec.path.class[j] == PathClass::PartialPower {
+                    j += 1;
+                }
+                if j + 1 >= n {
+                    for x in w + 1..n {
+                        b.k[x] = sec.path.k_path[x];
+                        b.psi[x] = 1.0;
+                        b.regime[x - 1] = Regime::PartialPower;
+                    }
+                    w = n - 1;
+                    continue;
+                }
+                match sec.path.class[j] {
+                    PathClass::NeedsMorePower => {
+                        for x in w + 1..=j {
+                            b.k[x] = sec.path.k_path[x];
+                            b.psi[x] = 1.0;
+                            b.regime[x - 1] = Regime::PartialPower;
+                        }
+                        // the next iteration starts the full-power link from here
+                        w = j;
+                        exit_lo = j;
+                    }
+                    _ => {
+                        // coasting link leaving this ψ = 1 stretch (exits from exit_lo..=j)
+                        for x in w + 1..=j {
+                            b.k[x] = sec.path.k_path[x];
+                            b.psi[x] = 1.0;
+                            b.regime[x - 1] = Regime::PartialPower;
+                        }
+                        let lo = exit_lo.min(w);
+                        match link_coast(sec, &b, lo, j) {
+                            Some((wexit, run, res)) => {
+                                b.links += 1;
+                                if res.abs() > 1e-3 {
+                                    note(&mut b, SectionStatus::Approximate { at_s_m: sec.s(wexit), residual: res });
+                                }
+                                // the trajectory after the exit point is the link
+                                for x in wexit + 1..=j {
+                                    b.k[x] = f64::NAN;
+                                }
+                                fill_run(&mut b, &run, false);
+                                b.regime[wexit] = Regime::Coasting;
+                                w = finish_link(sec, &mut b, &run);
+                                exit_lo = w;
+                            }
+                            None => {
+                                note(&mut b, SectionStatus::Infeasible { at_s_m: sec.s(j) });
+                                w = follow_upper_fallback(sec, &mut b, j);
+                                exit_lo = w;
+                            }
+                        }
+                    }
+                }
+            }
+            PathClass::UpperBraking { psi } => {
+                b.psi[w] = psi;
+                b.regime[w] = if psi > 0.0 { Regime::PartialRegen } else { Regime::PartialBraking };
+                let mut j = w;
+                while j + 1 < n && matches!(sec.path.class[j], PathClass::UpperBraking { .. }) {
+                    b.k[j + 1] = sec.path.k_path[j + 1];
+                    let p = match sec.path.class[j] {
+                        PathClass::UpperBraking { psi } => psi,
+                        _ => 0.0,
+                    };
+                    b.regime[j] = if p > 0.0 { Regime::PartialRegen } else { Regime::PartialBraking };
+                    b.psi[j] = p;
+                    j += 1;
+                }
+                if j + 1 < n && sec.path.class[j] == PathClass::NeedsBraking {
+                    // leave K_u with a positive jump of ψ (4.32), shooting on ψ(s⁺)
+                    let w2 = leave_upper(sec, &mut b, j);
+                    w = w2;
+                } else {
+                    w = j;
+                }
+                exit_lo = w;
+            }
+            PathClass::NeedsBraking => {
+                // on the path but holding it needs braking off K_u: coast from here
+                b.psi[w] = 1.0;
+                match link_coast(sec, &b, exit_lo.min(w), w) {
+                    Some((wexit, run, res)) => {
+                        b.links += 1;
+                        if res.abs() > 1e-3 {
+                            note(&mut b, SectionStatus::Approximate { at_s_m: sec.s(wexit), residual: res });
+                        }
+                        for x in wexit + 1..=w {
+                            b.k[x] = f64::NAN;
+                        }
+                        fill_run(&mut b, &run, false);
+                        b.regime[wexit] = Regime::Coasting;
+                        w = finish_link(sec, &mut b, &run);
+                        exit_lo = w;
+                    }
+                    None => {
+                        note(&mut b, SectionStatus::Infeasible { at_s_m: sec.s(w) });
+                        w = follow_upper_fallback(sec, &mut b, w);
+                        exit_lo = w;
+                    }
+                }
+            }
+            PathClass::NeedsMorePower => unreachable!(),
+        }
+    }
+    // the last point: a stop
+    b.regime[n - 1] = if n >= 2 { b.regime[n - 2] } else { Regime::Coasting };
+    for x in 0..n {
+        if b.k[x].is_nan() {
+            b.k[x] = sec.path.k_path[x];
+        }
+    }
+    // ψ on full-power stretches: backward integration of (4.22) from the point where they
+    // rejoin an anchor (ψ = 1 there)
+    backfill_full_power_psi(sec, &mut b);
+    for x in 0..n {
+        if b.psi[x].is_nan() {
+            b.psi[x] = 1.0;
+        }
+    }
+    b
+}
+
+/// ψ along full-power stretches by integrating (4.22) backward from ψ = 1 at their end.
+fn backfill_full_power_psi(sec: &Section, b: &mut Built) {
+    let n = sec.n();
+    let mut x = n - 1;
+    while x > 0 {
+        if b.regime[x - 1] == Regime::FullPower {
+            let end = x;
+            // a full-power stretch ends where ψ comes down to 1 (an anchor or the switch to coasting)
+            let mut psi: f64 = 1.0;
+            if b.psi[end].is_nan() {
+                b.psi[end] = 1.0;
+            }
+            let mut y = end;
+            while y > 0 && b.regime[y - 1] == Regime::FullPower {
+                let i = sec.i0 + y - 1;
+                let h = sec.s(y) - sec.s(y - 1);
+                let kbar = 0.5 * (b.k[y] + b.k[y - 1]).max(1.0);
+                let beta = 0.5 * (sec.beta.at(i) + sec.beta.at(i + 1));
+                let (_, dpsi) = rhs(sec.force, sec.regen, beta, sec.c.grade[i], kbar, psi.max(1.0 + 1e-12));
+                psi -= h * dpsi;
+                y -= 1;
+                b.psi[y] = psi;
+            }
+            x = y;
+        } else {
+            x -= 1;
+        }
+    }
+}
+
+/// Bisection on the exit point s₁ ∈ [s(lo), s(hi)] of a coasting link leaving a ψ = 1 stretch
+/// whose K is `b.k` (partial power or full power). Returns (exit offset, run, residual).
+fn link_coast(sec: &Section, b: &Built, lo: usize, hi: usize) -> Option<(usize, LinkRun, f64)> {
+    let eval = |x: f64| -> (usize, LinkRun, f64) {
+        // exit position x in [lo, hi] as a continuous offset; K on the stretch by interpolation
+        let w = (x.floor() as usize).min(hi);
+        let frac = if w == hi { 0.0 } else { x - w as f64 };
+        let k = if w == hi { b.k[w] } else { b.k[w] + (b.k[w + 1] - b.k[w]) * frac };
+        let run = sec.run(w, frac, k, 1.0 - 1e-12, false);
+        let r = sec.residual(&run);
+        (w, run, r)
+    };
+    if b.k[lo..=hi].iter().any(|k| k.is_nan()) {
+        return None;
+    }
+    let (mut a, mut z) = (lo as f64, hi as f64);
+    let (wa, runa, ra) = eval(a);
+    if ra >= 0.0 {
+        return Some((wa, runa, ra));
+    }
+    let (wz, runz, rz) = eval(z);
+    if rz <= 0.0 {
+        return Some((wz, runz, rz));
+    }
+    let ds = (sec.s(hi) - sec.s(lo)).max(1e-9) / (hi - lo).max(1) as f64;
+    let mut best = (wz, runz, rz);
+    while (z - a) * ds > sec.tol_s {
+        let m = 0.5 * (a + z);
+        let (wm, runm, rm) = eval(m);
+        if rm > 0.0 {
+            z = m;
+            best = (wm, runm, rm);
+        } else {
+            a = m;
+            if rm.abs() < best.2.abs() {
+                best = (wm, runm, rm);
+            }
+        }
+    }
+    Some(best)
+}
+
+/// After a coasting link: snap onto the path or the upper bound and return the new offset.
+fn finish_link(sec: &Section, b: &mut Built, run: &LinkRun) -> usize {
+    let n = sec.n();
+    match run.event {
+        Event::PsiOne => {
+            let we = (run.ev_w + 1).min(n - 1);
+            b.k[we] = sec.path.k_path[we];
+            b.psi[we] = 1.0;
+            b.regime[run.ev_w] = Regime::Coasting;
+            we
+        }
+        Event::Upper { .. } | Event::UpperFree => enter_upper(sec, b, run),
+        _ => {
+            let we = (run.ev_w + 1).min(n - 1);
+            if b.k[we].is_nan() {
+                b.k[we] = run.ev_k.clamp(sec.path.k_lo[we], sec.path.k_hi[we]);
+            }
+            we
+        }
+    }
+}
+
+/// The link met K_u where braking is needed: follow K_u while braking is needed there, then
+/// continue on the path or leave the bound with a jump of ψ.
+fn enter_upper(sec: &Section, b: &mut Built, run: &LinkRun) -> usize {
+    let n = sec.n();
+    let mut w = (run.ev_w + 1).min(n - 1);
+    // the interval of the entry: the regime the link arrives in (ψ → label from above)
+    b.regime[run.ev_w] = regime_of_psi(sec.force, sec.regen, run.ev_psi.max(0.0) + 1e-6);
+    b.k[w] = sec.path.k_hi[w];
+    while w + 1 < n && sec.path.f_req_upper[w] < 0.0 {
+        let fr = -sec.path.f_req_upper[w];
+        let kbar = 0.5 * (sec.path.k_hi[w] + sec.path.k_hi[w + 1]);
+        let p = if sec.regen && fr <= sec.force.max_regen_force(kbar) { sec.force.gamma_r } else { 0.0 };
+        b.psi[w] = p;
+        b.regime[w] = if p > 0.0 { Regime::PartialRegen } else { Regime::PartialBraking };
+        w += 1;
+        b.k[w] = sec.path.k_hi[w];
+    }
+    if w + 1 >= n {
+        return n - 1;
+    }
+    let on_path = (b.k[w] - sec.path.k_path[w]).abs() <= 1e-6 * sec.path.k_hi[w].max(1.0);
+    if on_path {
+        return w;
+    }
+    leave_upper(sec, b, w)
+}
+
+/// Leaves the upper bound at offset w (K = K_u) with a positive jump of ψ: shooting on
+/// ψ(s⁺) ∈ (label, 1) so that the coast ends with ψ = 1 on the path.
+fn leave_upper(sec: &Section, b: &mut Built, w: usize) -> usize {
+    let k0 = sec.path.k_hi[w];
+    b.k[w] = k0;
+    // ψ on the braking arc just before the exit; the jump at the exit is positive (4.32)
+    let before = if w > 0 { b.psi[w - 1] } else { f64::NAN };
+    let label = if before.is_nan() { 0.0 } else { before.clamp(0.0, 1.0) };
+    let eval = |p: f64| {
+        let run = sec.run(w, 0.0, k0 * (1.0 - 1e-12), p, false);
+        let r = sec.residual(&run);
+        (run, r)
+    };
+    let (mut a, mut z) = (label + 1e-9, 1.0 - 1e-9);
+    let (run_a, ra) = eval(a);
+    let (run_z, rz) = eval(z);
+    let (run, res) = if ra >= 0.0 {
+        (run_a, ra)
+    } else if rz <= 0.0 {
+        (run_z, rz)
+    } else {
+        let mut best = (run_z, rz);
+        for _ in 0..60 {
+            let m = 0.5 * (a + z);
+            let (runm, rm) = eval(m);
+            if rm > 0.0 {
+                z = m;
+                best = (runm, rm);
+            } else {
+                a = m;
+            }
+            if z - a < 1e-12 {
+                break;
+            }
+        }
+        best
+    };
+    b.links += 1;
+    if res.abs() > 1e-3 {
+        note(b, SectionStatus::Approximate { at_s_m: sec.s(w), residual: res });
+    }
+    b.regime[w] = regime_of_psi(sec.force, sec.regen, run.samples.first().map_or(run.ev_psi, |x| x.2));
+    for &(ww, k, p) in &run.samples {
+        b.k[ww] = k;
+        b.psi[ww] = p;
+        b.regime[ww - 1] = regime_of_psi(sec.force, sec.regen, p);
+    }
+    finish_link(sec, b, &run)
+}
+
+/// Fallback when no link exists: ride the upper bound from offset w (feasible by braking).
+fn follow_upper_fallback(sec: &Section, b: &mut Built, w: usize) -> usize {
+    let n = sec.n();
+    let mut x = w;
+    while x + 1 < n {
+        x += 1;
+        b.k[x] = sec.path.k_hi[x].min(b.k[x - 1].max(sec.path.k_lo[x]).max(sec.path.k_path[x]));
+        b.regime[x - 1] = Regime::PartialBraking;
+        if (b.k[x] - sec.path.k_path[x]).abs() < 1e-6 * sec.path.k_hi[x].max(1.0) && sec.path.class.get(x).is_some_and(|c| *c == PathClass::PartialPower) {
+            return x;
+        }
+    }
+    n - 1
+}
+
+/// Stop-to-stop sections of a corridor: (section id, first index, last index). Consecutive
+/// sections share no points; a section runs over its own points.
+pub fn sections(c: &Corridor) -> Vec<(u32, usize, usize)> {
+    let mut out = Vec::new();
+    let n = c.len();
+    let mut start = 0;
+    for i in 1..=n {
+        if i == n || c.section[i] != c.section[start] {
+            out.push((c.section[start], start, i - 1));
+            start = i;
+        }
+    }
+    out
+}
+
+/// Solves every stop-to-stop section of `corridor` (see the module docs).
+pub fn solve(corridor: &Corridor, force: &ForceModel, settings: &PmpSettings) -> crate::Result<PmpSolution> {
+    force.validate()?;
+    validate_corridor(corridor)?;
+    settings.validate(corridor)?;
+    let t0 = std::time::Instant::now();
+    let n = corridor.len();
+    let mut k = vec![0.0; n];
+    let mut psi = vec![1.0; n];
+    let mut regime = vec![Regime::Coasting; n];
+    let mut secs = Vec::new();
+    for (id, i0, i1) in sections(corridor) {
+        if i1 == i0 {
+            k[i0] = force.kinetic_energy(corridor.v_lo_mps[i0]);
+            continue;
+        }
+        let path = classify_path(corridor, i0, i1, force, &settings.beta, settings.regen);
+        let sec = Section { c: corridor, force, beta: &settings.beta, regen: settings.regen, i0, path, h_max: settings.h_max_m, tol_s: settings.tol_s_m };
+        let built = solve_section(&sec);
+        k[i0..=i1].copy_from_slice(&built.k);
+        psi[i0..=i1].copy_from_slice(&built.psi);
+        regime[i0..=i1].copy_from_slice(&built.regime);
+        let (totals, _) = evaluate(corridor, i0..i1 + 1, &built.k, force, &settings.beta, settings.regen);
+        secs.push(SectionResult { section: id, s_start_m: corridor.s_m[i0], s_end_m: corridor.s_m[i1], status: built.status, links: built.links, totals });
+    }
+    Ok(assemble(corridor, force, &settings.beta, settings.regen, k, psi, regime, secs, t0.elapsed().as_secs_f64()))
+}
+
+/// Builds a [`PmpSolution`] from K, ψ and regimes (also used by the direct reference).
+#[allow(clippy::too_many_arguments)]
+pub fn assemble(corridor: &Corridor, force: &ForceModel, beta: &Beta, regen: bool, k: Vec<f64>, psi: Vec<f64>, regime: Vec<Regime>, sections: Vec<SectionResult>, solve_time_s: f64) -> PmpSolution {
+    let n = corridor.len();
+    let (totals, forces) = evaluate(corridor, 0..n, &k, force, beta, regen);
+    let v: Vec<f64> = k.iter().map(|&x| force.speed(x)).collect();
+    let mut t = vec![0.0; n];
+    for i in 1..n {
+        let h = corridor.s_m[i] - corridor.s_m[i - 1];
+        let vs = v[i] + v[i - 1];
+        t[i] = t[i - 1] + if vs > 0.0 { 2.0 * h / vs } else { 0.0 };
+    }
+    let last = |x: &Vec<f64>| x.last().copied().unwrap_or(0.0);
+    let mut f_t = forces.f_t_n.clone();
+    f_t.push(last(&forces.f_t_n));
+    let mut f_br = forces.f_br_n.clone();
+    f_br.push(last(&forces.f_br_n));
+    let mut f_bl = forces.f_bl_n.clone();
+    f_bl.push(last(&forces.f_bl_n));
+    let mut switches = Vec::new();
+    for i in 1..n.saturating_sub(1) {
+        if regime[i] != regime[i - 1] {
+            switches.push(Switch { s_m: corridor.s_m[i], from: regime[i - 1], to: regime[i] });
+        }
+    }
+    let status = if let Some(s) = sections.iter().find_map(|s| match s.status {
+        SectionStatus::Infeasible { at_s_m } => Some(at_s_m),
+        _ => None,
+    }) {
+        Status::Infeasible { at_s_m: s }
+    } else {
+        let approx: Vec<f64> = sections
+            .iter()
+            .filter_map(|s| match s.status {
+                SectionStatus::Approximate { at_s_m, .. } => Some(at_s_m),
+                _ => None,
+            })
+            .collect();
+        if approx.is_empty() { Status::Solved } else { Status::Approximate { sections: approx.len(), first_at_s_m: approx[0] } }
+    };
+    PmpSolution { s_m: corridor.s_m.clone(), k_j: k, v_mps: v, psi, regime, t_s: t, f_t_n: f_t, f_br_n: f_br, f_bl_n: f_bl, switches, sections, totals, status, solve_time_s }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    /// A synthetic stop-to-stop corridor: flat or with `grade(s)`, reference `vr`, ± `dv`, a
+    /// full-power lower bound at the start and decelerations `a_hi` (upper) / `a_lo` (lower)
+    /// into the final stop.
+    pub(crate) fn corridor(len_m: f64, ds: f64, vr: f64, dv: f64, a_hi: f64, a_lo: f64, grade: impl Fn(f64) -> f64) -> Corridor {
+        let f = ForceModel::default();
+        let n = (len_m / ds).round() as usize + 1;
+        let s: Vec<f64> = (0..n).map(|i| i as f64 * ds).collect();
+        let g: Vec<f64> = s.iter().map(|&x| grade(x)).collect();
+        // full-power acceleration from rest on the real grade (the chapter 4 lower bound)
+        let mut k_fp: Vec<f64> = vec![0.0; n];
+        for i in 1..n {
+            let mut k: f64 = k_fp[i - 1];
+            let sub = 20;
+            for _ in 0..sub {
+                let kk = k.max(1.0);
+                k = (k + ds / sub as f64 * (f.max_tractive_force(kk) + f.environment_force(kk, g[i - 1]))).max(0.0);
+            }
+            k_fp[i] = k;
+        }
+        let mut v_lo = Vec::new();
+        let mut v_hi = Vec::new();
+        for i in 0..n {
+            let rest = len_m - s[i];
+            let hi = if i == 0 || i == n - 1 { 0.0 } else { (vr + dv).min((2.0 * a_hi * rest).sqrt()) };
+            let lo = if i == 0 || i == n - 1 { 0.0 } else { (vr - dv).min(f.speed(k_fp[i])).min((2.0 * a_lo * rest).sqrt()).min(hi) };
+            v_lo.push(lo.max(0.0));
+            v_hi.push(hi);
+        }
+        let mut alt = vec![0.0; n];
+        for i in 1..n {
+            alt[i] = alt[i - 1] + g[i - 1] * ds;
+        }
+        Corridor { v_ref_mps: vec![vr; n], s_m: s, v_lo_mps: v_lo, v_hi_mps: v_hi, grade: g, alt_m: alt, section: vec![0; n] }
+    }
+
+    fn rel(a: f64, b: f64) -> f64 {
+        (a - b).abs() / b.abs().max(1e-12)
+    }
+
+    #[test]
+    fn stabilisation_energy_inverts_4_14() {
+        let f = ForceModel::default();
+        for v in [5.0, 12.0, 22.0] {
+            let ks = stabilisation_energy(&f, f.beta_for_speed(v));
+            assert!(rel(ks, f.kinetic_energy(v)) < 1e-12);
+            // (4.25): β √(m/(2K)³) = ρ A_f c_d / m at K_s
+            let lhs = f.beta_for_speed(v) * (f.mass_kg / (2.0 * ks).powi(3)).sqrt();
+            assert!(rel(lhs, f.air_coeff()) < 1e-12);
+            let ksr = stabilisation_regen_energy(&f, f.beta_for_speed(v));
+            let lhs = f.beta_for_speed(v) * (f.mass_kg / (2.0 * ksr).powi(3)).sqrt();
+            assert!(rel(lhs, f.gamma_r * f.air_coeff()) < 1e-12);
+        }
+    }
+
+    #[test]
+    fn regimes_follow_the_hamiltonian() {
+        let f = ForceModel::default();
+        let k = f.kinetic_energy(15.0);
+        assert_eq!(control_for_psi(&f, false, 1.2, k).0, Regime::FullPower);
+        assert_eq!(control_for_psi(&f, false, 0.5, k).0, Regime::Coasting);
+        assert_eq!(control_for_psi(&f, false, 0.1, k).0, Regime::Coasting);
+        assert_eq!(control_for_psi(&f, false, -0.1, k).0, Regime::FullBraking);
+        assert_eq!(control_for_psi(&f, true, 0.8, k).0, Regime::Coasting);
+        assert_eq!(control_for_psi(&f, true, 0.5, k).0, Regime::FullRegen);
+        let (_, c) = control_for_psi(&f, true, 0.5, k);
+        assert!((c[1] + f.max_regen_force(k)).abs() < 1e-9);
+        let (_, c) = control_for_psi(&f, true, -0.5, k);
+        assert!((c[1] + c[2] + f.f_b_max_n).abs() < 1e-9, "full braking uses F_b,max in total");
+        // each regime maximises H (4.16) over the admissible controls at its ψ
+        for (psi, regen) in [(1.3, false), (0.6, false), (-0.2, false), (0.9, true), (0.3, true), (-0.2, true)] {
+            let gamma = if regen { f.gamma_r } else { 0.0 };
+            let h = |ft: f64, fbr: f64, fbl: f64| ft * (psi - 1.0) + fbr * (psi - gamma) + fbl * psi;
+            let (_, c) = control_for_psi(&f, regen, psi, k);
+            let best = h(c[0], c[1], c[2]);
+            let rmax = if regen { f.max_regen_force(k) } else { 0.0 };
+            for ft in [0.0, 0.5 * f.max_tractive_force(k), f.max_tractive_force(k)] {
+                for fbr in [0.0, -0.5 * rmax, -rmax] {
+                    for fbl in [0.0, -0.5 * (f.f_b_max_n - rmax), -(f.f_b_max_n - rmax)] {
+                        if ft > 0.0 && (fbr < 0.0 || fbl < 0.0) {
+                            continue;
+                        }
+                        assert!(h(ft, fbr, fbl) <= best + 1e-6, "ψ = {psi}: ({ft}, {fbr}, {fbl}) beats the regime");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn flat_section_holds_k_s() {
+        let f = ForceModel::default();
+        let v = 14.0;
+        let beta = f.beta_for_speed(v);
+        let c = corridor(3000.0, 2.0, 14.0, 2.0, 0.6, 0.3, |_| 0.0);
+        let sol = solve(&c, &f, &PmpSettings::new(Beta::Constant(beta), false)).unwrap();
+        assert_eq!(sol.status, Status::Solved, "{:?}", sol.sections);
+        let ks = f.kinetic_energy(v);
+        let held: Vec<usize> = (0..c.len() - 1).filter(|&i| sol.regime[i] == Regime::PartialPower).collect();
+        assert!(held.len() as f64 * 2.0 > 1500.0, "a long partial-power arc, got {} points", held.len());
+        for &i in &held {
+            assert!(rel(sol.k_j[i], ks) < 1e-9, "K = K_s on the arc at s = {}", c.s_m[i]);
+            assert_eq!(sol.psi[i], 1.0);
+        }
+        // on the arc the traction equals the resistance (4.1 with dK/ds = 0)
+        let i = held[held.len() / 2];
+        assert!(rel(sol.f_t_n[i], -f.environment_force(ks, 0.0)) < 1e-9);
+        // sequence: full power from the stop, partial power, coasting, braking on the upper bound
+        let seq: Vec<Regime> = std::iter::once(sol.regime[0]).chain(sol.switches.iter().map(|s| s.to)).collect();
+        assert_eq!(seq, vec![Regime::FullPower, Regime::PartialPower, Regime::Coasting, Regime::PartialBraking], "{:?}", sol.switches);
+    }
+
+    #[test]
+    fn coast_down_follows_the_closed_form() {
+        // dK/ds = −c_a K − m g (c_r cos α + sin α) with F_t = F_b = 0
+        let f = ForceModel::default();
+        let grade = 0.01;
+        let c = corridor(4000.0, 1.0, 20.0, 10.0, 2.0, 0.01, |_| grade);
+        let path = classify_path(&c, 0, c.len() - 1, &f, &Beta::Constant(f.beta_for_speed(15.0)), false);
+        let sec = Section { c: &c, force: &f, beta: &Beta::Constant(f.beta_for_speed(15.0)), regen: false, i0: 0, path, h_max: 0.5, tol_s: 1e-3 };
+        let k0 = f.kinetic_energy(25.0);
+        let w0 = 500;
+        let run = sec.run(w0, 0.0, k0, 0.5, false);
+        let ca = f.air_coeff();
+        let alpha = f64::atan(grade);
+        let bb = f.mass_kg * f.g_mps2 * (f.cr * alpha.cos() + alpha.sin());
+        assert!(run.samples.len() > 100);
+        for &(w, k, psi) in &run.samples {
+            let s = c.s_m[w] - c.s_m[w0];
+            let exact = (k0 + bb / ca) * (-ca * s).exp() - bb / ca;
+            assert!((k - exact).abs() < 1e-6 * k0, "s = {s}: {k} vs {exact}");
+            assert!(psi < 1.0 && psi > 0.0 || run.event != Event::End);
+        }
+    }
+
+    #[test]
+    fn solution_coasts_along_the_closed_form() {
+        let f = ForceModel::default();
+        let c = corridor(2500.0, 1.0, 15.0, 3.0, 0.5, 0.2, |_| 0.0);
+        let sol = solve(&c, &f, &PmpSettings::new(Beta::Constant(f.beta_for_speed(15.0)), false)).unwrap();
+        let first = (0..c.len()).find(|&i| sol.regime[i] == Regime::Coasting && sol.regime[i - 1] == Regime::Coasting).unwrap();
+        let ca = f.air_coeff();
+        let bb = f.mass_kg * f.g_mps2 * f.cr;
+        let mut checked = 0;
+        for i in first..c.len() - 1 {
+            if sol.regime[i] != Regime::Coasting {
+                break;
+            }
+            let s = c.s_m[i] - c.s_m[first];
+            let exact = (sol.k_j[first] + bb / ca) * (-ca * s).exp() - bb / ca;
+            assert!(rel(sol.k_j[i], exact) < 1e-7, "s = {}", c.s_m[i]);
+            checked += 1;
+        }
+        assert!(checked > 50, "coasting stretch of {checked} m");
+    }
+
+    fn downhill(s: f64) -> f64 {
+        if (1200.0..1500.0).contains(&s) { -0.03 } else { 0.0 }
+    }
+
+    #[test]
+    fn downhill_links_coast_to_partial_power() {
+        // fig. 4.1: partial power at K_s, coasting ahead of and down the hill, partial power again
+        let f = ForceModel::default();
+        let c = corridor(3200.0, 1.0, 15.0, 4.0, 0.6, 0.3, downhill);
+        let sol = solve(&c, &f, &PmpSettings::new(Beta::Constant(f.beta_for_speed(15.0)), false)).unwrap();
+        assert_eq!(sol.status, Status::Solved, "{:?}", sol.sections);
+        let seq: Vec<(Regime, f64)> = std::iter::once((sol.regime[0], 0.0)).chain(sol.switches.iter().map(|s| (s.to, s.s_m))).collect();
+        let kinds: Vec<Regime> = seq.iter().map(|x| x.0).collect();
+        assert_eq!(&kinds[..5], &[Regime::FullPower, Regime::PartialPower, Regime::Coasting, Regime::PartialPower, Regime::Coasting], "{seq:?}");
+        let exit = seq[2].1;
+        let rejoin = seq[3].1;
+        assert!(exit < 1200.0 && rejoin > 1500.0, "coast starts before the hill and ends after it: {exit} → {rejoin}");
+        // ψ is continuous at the rejoin (no constraint there) and 1 on the arcs
+        let i = c.s_m.iter().position(|&s| s >= rejoin).unwrap();
+        assert!((sol.psi[i - 1] - 1.0).abs() < 2e-3, "ψ before the rejoin {}", sol.psi[i - 1]);
+        let ks = f.kinetic_energy(15.0);
+        assert!(rel(sol.k_j[i + 5], ks) < 1e-9);
+    }
+
+    /// Necessary conditions along a solution: ψ = 1 on partial power, ψ jumps only where K
+    /// touches a bound, up on the upper bound and down on the lower one (4.32).
+    pub(crate) fn check_necessary_conditions(c: &Corridor, f: &ForceModel, sol: &PmpSolution, regen: bool) {
+        let gamma = if regen { f.gamma_r } else { 0.0 };
+        for i in 0..c.len() - 1 {
+            match sol.regime[i] {
+                Regime::PartialPower => assert_eq!(sol.psi[i], 1.0, "ψ at s = {}", c.s_m[i]),
+                Regime::PartialRegen => assert_eq!(sol.psi[i], gamma),
+                Regime::PartialBraking => assert_eq!(sol.psi[i], 0.0),
+                Regime::FullPower => assert!(sol.psi[i] >= 1.0 - 1e-9, "ψ = {} on full power at {}", sol.psi[i], c.s_m[i]),
+                Regime::Coasting => assert!(sol.psi[i] >= gamma - 2e-3 && sol.psi[i] <= 1.0 + 2e-3, "ψ = {} coasting at {}", sol.psi[i], c.s_m[i]),
+                Regime::FullRegen => assert!(sol.psi[i] >= -2e-3 && sol.psi[i] <= gamma + 2e-3),
+                Regime::FullBraking => assert!(sol.psi[i] <= 2e-3),
+            }
+        }
+        for i in 1..c.len() - 1 {
+            let jump = sol.psi[i] - sol.psi[i - 1];
+            // inside a full-power stretch ψ is the backward integral of (4.22) itself; elsewhere
+            // the smooth change over one grid step is far below 0.02, so anything larger is a jump
+            let inside_full = sol.regime[i] == Regime::FullPower && sol.regime[i - 1] == Regime::FullPower;
+            if jump.abs() < 0.02 || inside_full || sol.k_j[i] < f.kinetic_energy(1.0) {
+                continue;
+            }
+            let (ku, kl) = (f.kinetic_energy(c.v_hi_mps[i]), f.kinetic_energy(c.v_lo_mps[i]));
+            let near = |a: f64, b: f64| (a - b).abs() <= 1e-6 * b.max(1.0);
+            let on_upper = near(sol.k_j[i], ku) || near(sol.k_j[i - 1], f.kinetic_energy(c.v_hi_mps[i - 1]));
+            let on_lower = near(sol.k_j[i], kl) || near(sol.k_j[i - 1], f.kinetic_energy(c.v_lo_mps[i - 1]));
+            assert!((on_upper && jump > 0.0) || (on_lower && jump < 0.0), "ψ jumps by {jump} at s = {} off a bound or with the wrong sign", c.s_m[i]);
+        }
+    }
+
+    #[test]
+    fn necessary_conditions_hold() {
+        let f = ForceModel::default();
+        for regen in [false, true] {
+            let c = corridor(3200.0, 1.0, 15.0, 4.0, 0.6, 0.3, downhill);
+            let sol = solve(&c, &f, &PmpSettings::new(Beta::Constant(f.beta_for_speed(14.0)), regen)).unwrap();
+            check_necessary_conditions(&c, &f, &sol, regen);
+        }
+    }
+
+    #[test]
+    fn steep_downhill_brakes_on_the_upper_bound_then_jumps() {
+        let f = ForceModel::default();
+        let c = corridor(3500.0, 1.0, 15.0, 2.0, 0.6, 0.3, |s| if (1200.0..1800.0).contains(&s) { -0.06 } else { 0.0 });
+        let sol = solve(&c, &f, &PmpSettings::new(Beta::Constant(f.beta_for_speed(15.0)), false)).unwrap();
+        assert_eq!(sol.status, Status::Solved, "{:?}", sol.sections);
+        let kinds: Vec<Regime> = std::iter::once(sol.regime[0]).chain(sol.switches.iter().map(|s| s.to)).collect();
+        assert!(kinds.windows(3).any(|w| w == [Regime::Coasting, Regime::PartialBraking, Regime::Coasting]), "{:?}", sol.switches);
+        check_necessary_conditions(&c, &f, &sol, false);
+    }
+
+    #[test]
+    fn impossible_corridor_is_reported_as_data() {
+        let f = ForceModel::default();
+        let mut c = corridor(1500.0, 1.0, 15.0, 1.0, 0.6, 0.3, |_| 0.0);
+        // the lower bound jumps to 14 m/s right after the stop: beyond full power
+        for i in 1..40 {
+            c.v_lo_mps[i] = 14.0;
+            c.v_hi_mps[i] = c.v_hi_mps[i].max(14.0);
+        }
+        let sol = solve(&c, &f, &PmpSettings::new(Beta::Constant(f.beta_for_speed(15.0)), false)).unwrap();
+        assert!(matches!(sol.status, Status::Infeasible { .. }), "{:?}", sol.status);
+    }
+
+    #[test]
+    fn settings_are_validated() {
+        let f = ForceModel::default();
+        let c = corridor(500.0, 1.0, 10.0, 1.0, 0.6, 0.3, |_| 0.0);
+        assert!(solve(&c, &f, &PmpSettings::new(Beta::Constant(-1.0), false)).is_err());
+        assert!(solve(&c, &f, &PmpSettings::new(Beta::PerPoint(vec![1.0; 3]), false)).is_err());
+        let mut bad = c.clone();
+        bad.s_m[3] = bad.s_m[2];
+        assert!(solve(&bad, &f, &PmpSettings::new(Beta::Constant(1e5), false)).is_err());
+    }
+}
