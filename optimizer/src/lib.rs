@@ -23,6 +23,7 @@ pub mod energy_dp;
 pub mod error;
 pub mod force;
 pub mod pmp;
+pub mod sim;
 pub mod stats;
 pub mod vehicle;
 
