@@ -1157,15 +1157,17 @@ fn follow_upper_fallback(sec: &Section, b: &mut Built, w: usize) -> usize {
     n - 1
 }
 
-/// Stop-to-stop sections of a corridor: (section id, first index, last index). Consecutive
-/// sections share no points; a section runs over its own points.
+/// Stop-to-stop sections of a corridor: (section id, first index, last index). A stop ends its
+/// section (`corridor::build_corridor`), so every section after the first starts at the last
+/// point of the previous one — the stop it leaves from; consecutive sections share that point.
 pub fn sections(c: &Corridor) -> Vec<(u32, usize, usize)> {
     let mut out = Vec::new();
     let n = c.len();
     let mut start = 0;
     for i in 1..=n {
         if i == n || c.section[i] != c.section[start] {
-            out.push((c.section[start], start, i - 1));
+            let first = if start > 0 { start - 1 } else { start };
+            out.push((c.section[start], first, i - 1));
             start = i;
         }
     }
