@@ -52,7 +52,11 @@
 //!   standstill, or lets the speed fall to the stop speed, on the gradient — is reported. (An
 //!   acceleration that merely slows on a climb keeps following the fraction-of-power dynamics.)
 //!
-//! Consecutive failing grid steps are merged into one issue with the range and the worst point.
+//! Consecutive failing grid steps are merged into one issue with the range and the worst point;
+//! for an unfollowable lower bound the worst shortfall is the speed the truck loses below v_lo
+//! at full power over the stretch. With `repair_lower_bound` the lower bound is instead lowered
+//! to that full-power envelope (v_lo(s_{k+1}) ≤ full-power step from v_lo(s_k)), and each
+//! repaired stretch is reported as informational [`IssueKind::LowerRepaired`].
 
 use crate::cycle::ReferenceCycle;
 use crate::force::ForceModel;
@@ -109,6 +113,45 @@ impl Corridor {
     pub fn n_sections(&self) -> u32 {
         self.section.last().map_or(0, |s| s + 1)
     }
+
+    /// Checks a corridor handed to an optimiser: equal lengths, at least two points, a uniform
+    /// strictly increasing grid (to 1e-6 of the step), finite values, 0 ≤ v_lo ≤ v_hi (to 1e-9
+    /// m/s), non-decreasing sections. Errors name the first bad point.
+    pub fn validate(&self) -> Result<()> {
+        let n = self.len();
+        let what = "corridor";
+        let lens = [self.v_ref_mps.len(), self.v_lo_mps.len(), self.v_hi_mps.len(), self.grade.len(), self.alt_m.len(), self.section.len()];
+        if lens.iter().any(|&l| l != n) {
+            return Err(Error::invalid(what, format!("column lengths differ: s_m {n}, others {lens:?}")));
+        }
+        if n < 2 {
+            return Err(Error::invalid(what, format!("{n} points; at least two are needed")));
+        }
+        let ds = self.ds_m();
+        if !(ds.is_finite() && ds > 0.0) {
+            return Err(Error::invalid(what, format!("grid step {ds} m")));
+        }
+        for k in 0..n {
+            let at = || format!("point {k} (s = {} m)", self.s_m[k]);
+            if (self.s_m[k] - self.s_m[0] - k as f64 * ds).abs() > 1e-6 * ds {
+                return Err(Error::invalid(what, format!("{}: not on the uniform grid of {ds} m", at())));
+            }
+            let vals = [self.v_ref_mps[k], self.v_lo_mps[k], self.v_hi_mps[k], self.grade[k], self.alt_m[k]];
+            if vals.iter().any(|v| !v.is_finite()) {
+                return Err(Error::invalid(what, format!("{}: non-finite value", at())));
+            }
+            if self.v_lo_mps[k] < 0.0 || self.v_lo_mps[k] > self.v_hi_mps[k] + 1e-9 {
+                return Err(Error::invalid(
+                    what,
+                    format!("{}: v_lo = {} m/s, v_hi = {} m/s", at(), self.v_lo_mps[k], self.v_hi_mps[k]),
+                ));
+            }
+            if k > 0 && self.section[k] < self.section[k - 1] {
+                return Err(Error::invalid(what, format!("{}: section index decreases", at())));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Settings of the corridor builder; defaults are the chapter 4 setting (v∆, nΣ) = (4 km/h, 1)
@@ -138,6 +181,11 @@ pub struct CorridorSettings {
     pub min_count: u64,
     /// Largest bin distance |Δbin1| + |Δbin2| searched for a fallback pair.
     pub max_fallback_bin_distance: u32,
+    /// Lower the lower bound where the truck cannot follow it (a climb it cannot hold at
+    /// v_r − v∆) to what full tractive power reaches from the bound, and report each such stretch
+    /// as a [`IssueKind::LowerRepaired`] issue instead of [`IssueKind::LowerNotFollowable`].
+    /// Off by default (the thesis corridor, unfollowable stretches reported).
+    pub repair_lower_bound: bool,
 }
 
 impl Default for CorridorSettings {
@@ -153,6 +201,7 @@ impl Default for CorridorSettings {
             min_rate_mps2: 0.05,
             min_count: 2,
             max_fallback_bin_distance: 4,
+            repair_lower_bound: false,
         }
     }
 }
@@ -294,6 +343,9 @@ pub enum IssueKind {
     UpperNotFollowable,
     /// The acceleration after a rise at the configured power fraction stalls on the gradient.
     AccelerationStalls,
+    /// The lower bound was lowered to the full-power envelope (`repair_lower_bound`); the
+    /// shortfall is how much it was lowered. Informational: the corridor is followable there.
+    LowerRepaired,
 }
 
 /// A stretch [s_from_m, s_to_m] of consecutive grid steps with the same problem.
@@ -328,9 +380,10 @@ pub struct CorridorBuild {
 }
 
 impl CorridorBuild {
-    /// True when there are no issues.
+    /// True when no issue makes the corridor inconsistent or unfollowable (repairs of the lower
+    /// bound are informational).
     pub fn is_feasible(&self) -> bool {
-        self.issues.is_empty()
+        self.issues.iter().all(|i| i.kind == IssueKind::LowerRepaired)
     }
 }
 
@@ -518,10 +571,27 @@ pub fn build_corridor(
     // sections: a stop ends its section; a stop at the very start opens section 0
     let mut section = Vec::with_capacity(n);
     let mut sec = 0u32;
-    for k in 0..n {
+    for (k, &is_stop) in stop.iter().enumerate() {
         section.push(sec);
-        if stop[k] && k > 0 && k < n - 1 {
+        if is_stop && k > 0 && k < n - 1 {
             sec += 1;
+        }
+    }
+
+    // optional repair: the lower bound never asks more than full power delivers
+    let mut repairs = Vec::new();
+    if settings.repair_lower_bound {
+        for k in 0..n - 1 {
+            let reach = accelerate_step(force, lo[k], cyc.grade[k], 1.0, ds);
+            if !stop[k + 1] && lo[k + 1] > reach {
+                repairs.push((k, k + 1, lo[k + 1] - reach, format!(
+                    "v_lo lowered from {:.2} to {:.2} km/h (full power on grade {:.2} %)",
+                    mps_to_kmh(lo[k + 1]),
+                    mps_to_kmh(reach),
+                    100.0 * cyc.grade[k]
+                )));
+                lo[k + 1] = reach;
+            }
         }
     }
 
@@ -534,7 +604,8 @@ pub fn build_corridor(
         alt_m: cyc.alt_m.clone(),
         section,
     };
-    let issues = check_corridor(&corridor, force, &stall_steps, settings);
+    let mut issues = check_corridor(&corridor, force, &stall_steps, settings);
+    issues.extend(merge_issues(IssueKind::LowerRepaired, &corridor.s_m, repairs, 0));
     Ok(CorridorBuild { corridor, drops, fallbacks, issues, settings: settings.clone() })
 }
 
@@ -570,6 +641,46 @@ fn merge_issues(
         last_to = to;
     }
     out
+}
+
+/// For a lower-bound stretch: drives the truck at full power from v_lo at the start of the
+/// stretch and records how far below v_lo it falls at most (the worst shortfall, m/s, and
+/// where) and where it is back on v_lo, so the issue says how much the corridor asks too much,
+/// not only the per-step deficit.
+fn full_power_deficit(c: &Corridor, force: &ForceModel, issue: &mut CorridorIssue) {
+    let ds = c.ds_m();
+    let k0 = ((issue.s_from_m - c.s_m[0]) / ds).round() as usize;
+    let k_end = ((issue.s_to_m - c.s_m[0]) / ds).round() as usize;
+    let mut v = c.v_lo_mps[k0];
+    let (mut worst, mut worst_k, mut back) = (0.0f64, k0, None);
+    for k in k0..c.len() - 1 {
+        v = accelerate_step(force, v, c.grade[k], 1.0, ds).min(c.v_hi_mps[k + 1]);
+        let deficit = c.v_lo_mps[k + 1] - v;
+        if deficit > worst {
+            worst = deficit;
+            worst_k = k + 1;
+        }
+        if k + 1 >= k_end && deficit <= 0.0 {
+            back = Some(c.s_m[k + 1]);
+            break;
+        }
+        v = v.max(0.0);
+    }
+    if worst > issue.worst_shortfall_mps {
+        issue.worst_shortfall_mps = worst;
+        issue.worst_s_m = c.s_m[worst_k];
+    }
+    issue.detail = format!(
+        "{}; at full power from v_lo at {} m the truck falls up to {:.2} km/h below v_lo (at {} m){}",
+        issue.detail,
+        issue.s_from_m,
+        mps_to_kmh(worst),
+        c.s_m[worst_k],
+        match back {
+            Some(s) => format!(" and is back on it at {s} m"),
+            None => " and does not get back on it".to_string(),
+        }
+    );
 }
 
 /// The checks of the module docs on a finished corridor; `stall_steps` are (k, shortfall) of
@@ -631,7 +742,11 @@ pub fn check_corridor(
             )));
         }
     }
-    issues.extend(merge_issues(IssueKind::LowerNotFollowable, &c.s_m, lower, 0));
+    let mut lower = merge_issues(IssueKind::LowerNotFollowable, &c.s_m, lower, 0);
+    for issue in &mut lower {
+        full_power_deficit(c, force, issue);
+    }
+    issues.extend(lower);
     issues.extend(merge_issues(IssueKind::UpperNotFollowable, &c.s_m, upper, 0));
     let stalls = stall_steps
         .iter()
@@ -867,11 +982,67 @@ mod tests {
         assert_eq!(low.len(), 1, "{:?}", b.issues);
         assert_eq!((low[0].s_from_m, low[0].s_to_m), (2000.0, 3000.0));
         assert!(low[0].detail.contains("6.00 %"), "{}", low[0].detail);
+        // the worst shortfall is the full-power speed loss over the whole climb, far more than
+        // one step's deficit: at full power the truck ends the climb well below 76 km/h
+        let f = ForceModel::default();
+        let mut v = kmh(76.0);
+        for _ in 0..1000 {
+            v = accelerate_step(&f, v, 0.06, 1.0, 1.0);
+        }
+        assert!((low[0].worst_shortfall_mps - (kmh(76.0) - v)).abs() < 1e-9, "{:?} vs {}", low[0], kmh(76.0) - v);
+        assert_eq!(low[0].worst_s_m, 3000.0);
+        assert!(kmh(76.0) - v > kmh(10.0), "a 6 % climb at 250 kW costs more than 10 km/h");
+        assert!(low[0].detail.contains("back on it"), "{}", low[0].detail);
+        // with the repair the lower bound is the full-power envelope over the climb
+        let st = CorridorSettings { repair_lower_bound: true, ..Default::default() };
+        let r = build_corridor(&c, &table(&[]), &f, &st).unwrap();
+        assert!(r.is_feasible(), "{:?}", r.issues);
+        let rep: Vec<_> = r.issues.iter().filter(|i| i.kind == IssueKind::LowerRepaired).collect();
+        assert_eq!(rep.len(), 1, "{:?}", r.issues);
+        assert_eq!(rep[0].s_from_m, 2000.0);
+        assert!((r.corridor.v_lo_mps[3000] - v).abs() < 1e-9);
+        assert!((rep[0].worst_shortfall_mps - low[0].worst_shortfall_mps).abs() < 1e-9);
+        assert!(r.corridor.v_lo_mps.iter().zip(&b.corridor.v_lo_mps).all(|(a, o)| a <= o));
         // 60 % power cannot pull away on a 12 % grade
         let c = cycle("0,0,12,1\n1,30,12,0\n500,0,0,1\n");
         let st = CorridorSettings { accel_power_fraction: 0.6, stop_speed_kmh: 10.0, ..Default::default() };
         let b = build_corridor(&c, &table(&[]), &ForceModel::default(), &st).unwrap();
         assert!(b.issues.iter().any(|i| i.kind == IssueKind::AccelerationStalls), "{:?}", b.issues);
+    }
+
+    /// Every VECTO cycle in sample-data, with the chapter 4 and chapter 5 settings and a uniform
+    /// table: a valid corridor (v_lo ≤ v_hi, stops pinned), and with the repair no stretch the
+    /// truck cannot follow except next to a reported stall.
+    #[test]
+    fn every_vecto_cycle_gives_a_valid_corridor() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../sample-data/cycles/vecto");
+        let mut pairs = Vec::new();
+        for b1 in 2..18u32 {
+            for b2 in 0..b1 - 1 {
+                pairs.push((b1, b2, 20u64, 0.5, 0.15));
+            }
+        }
+        let t = table(&pairs);
+        for name in ["UrbanDelivery", "LongHaul", "RegionalDelivery", "MunicipalUtility", "Construction"] {
+            let c = ReferenceCycle::from_vdri_file(&dir.join(format!("{name}.vdri"))).unwrap();
+            for st in [CorridorSettings::chapter4(4.0, 1.0).unwrap(), CorridorSettings::chapter5(1.0, 0.1).unwrap()] {
+                let st = CorridorSettings { repair_lower_bound: true, ..st };
+                let b = build_corridor(&c, &t, &ForceModel::default(), &st).unwrap();
+                b.corridor.validate().unwrap_or_else(|e| panic!("{name}: {e}"));
+                assert_eq!(b.corridor.n_sections() as usize, c.resample(st.ds_m).unwrap().n_stops() - 1, "{name}");
+                let stalls: Vec<_> = b.issues.iter().filter(|i| i.kind == IssueKind::AccelerationStalls).collect();
+                for i in &b.issues {
+                    match i.kind {
+                        IssueKind::LowerRepaired | IssueKind::AccelerationStalls => {}
+                        IssueKind::LowerNotFollowable => assert!(
+                            stalls.iter().any(|s| i.s_from_m >= s.s_from_m - st.ds_m && i.s_to_m <= s.s_to_m + 50.0 * st.ds_m),
+                            "{name}: {i:?}"
+                        ),
+                        _ => panic!("{name}: {i:?}"),
+                    }
+                }
+            }
+        }
     }
 
     fn arb_cycle() -> impl Strategy<Value = String> {
@@ -941,6 +1112,7 @@ mod tests {
                 }
             }
             prop_assert!(b.issues.is_empty(), "{:?}", b.issues);
+            prop_assert!(cor.validate().is_ok(), "{:?}", cor.validate());
             prop_assert_eq!(b.fallbacks.len(), b.drops.iter().filter(|d| d.rates.source != RateSource::Table).count());
         }
     }
