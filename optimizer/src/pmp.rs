@@ -165,8 +165,8 @@ impl PmpSettings {
     }
 }
 
-/// Validates a corridor for the chapter 4 solvers: equal lengths, strictly increasing s, bounds
-/// ordered and non-negative.
+/// Validates a corridor for the chapter 4 solvers: equal lengths, strictly increasing s, finite
+/// non-negative bounds.
 pub fn validate_corridor(c: &Corridor) -> crate::Result<()> {
     let n = c.len();
     if n < 2 {
@@ -181,10 +181,11 @@ pub fn validate_corridor(c: &Corridor) -> crate::Result<()> {
         if i + 1 < n && !(c.s_m[i + 1] > c.s_m[i]) {
             return Err(crate::Error::invalid("corridor", format!("s_m not strictly increasing at index {i} (s = {} m)", c.s_m[i])));
         }
-        if !(c.v_lo_mps[i] >= 0.0 && c.v_hi_mps[i] >= c.v_lo_mps[i] - 1e-9 && c.v_hi_mps[i].is_finite()) {
+        // v_hi < v_lo (a corridor issue the builder reports) is solved with v_hi := v_lo there
+        if !(c.v_lo_mps[i] >= 0.0 && c.v_hi_mps[i] >= 0.0 && c.v_hi_mps[i].is_finite() && c.grade[i].is_finite()) {
             return Err(crate::Error::invalid(
                 "corridor",
-                format!("bounds out of order at s = {} m: v_lo = {}, v_hi = {}", c.s_m[i], c.v_lo_mps[i], c.v_hi_mps[i]),
+                format!("bounds must be finite and >= 0 at s = {} m: v_lo = {}, v_hi = {}, grade = {}", c.s_m[i], c.v_lo_mps[i], c.v_hi_mps[i], c.grade[i]),
             ));
         }
     }

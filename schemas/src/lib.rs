@@ -180,9 +180,57 @@ pub const MANIFEST_INPUT: Table = Table {
     ],
 };
 
+/// PMP corridor study, one row per corridor and mode (output of `corridor optimize pmp`).
+pub const PMP_SAVINGS: Table = Table {
+    name: "pmp_savings",
+    version: 1,
+    doc: "PMP corridor study (thesis 4.5.1): per corridor, energy interpolated to the benchmark's trip time by sweeping β (fig. 4.2); losses normalised by the benchmark's net energy (figs. 4.3, 4.4).",
+    columns: &[
+        col("dv_kmh", Float64, "km/h", "Corridor half-width v∆."),
+        col("nsigma", Float64, "-", "Corridor deceleration spread nΣ."),
+        col("regen", Bool, "", "Regenerative braking (γ_r, P_br,max of the preset)."),
+        col("benchmark", Bool, "", "The benchmark row (v∆ = 1 km/h, nΣ = 0.5, β per subsection from v_ref, 4.3.8)."),
+        col("energy_in_j", Float64, "J", "Traction energy ∫F_t ds."),
+        col("energy_regen_j", Float64, "J", "Regenerated energy γ_r ∫|F_br| ds."),
+        col("energy_net_j", Float64, "J", "energy_in − energy_regen."),
+        col("trip_time_s", Float64, "s", "Driving time (stop dwell excluded); equals the benchmark's by interpolation."),
+        col("beta", Float64, "W", "Time weight β (4.12) interpolated to the benchmark's trip time; NaN for the benchmark (per subsection)."),
+        col("v_s_kmh", Float64, "km/h", "Stabilisation speed of β by (4.14)."),
+        col("savings_pct", Float64, "%", "Net energy saved against the benchmark."),
+        col("loss_air_pct", Float64, "%", "Air-drag loss / benchmark net energy."),
+        col("loss_roll_pct", Float64, "%", "Rolling loss / benchmark net energy."),
+        col("loss_brake_pct", Float64, "%", "Braking loss (friction + unrecovered regeneration) / benchmark net energy."),
+        col("energy_in_pct", Float64, "%", "energy_in / benchmark net energy."),
+        col("status", Utf8, "", "`solved` when every PMP run used is solved; otherwise the statuses."),
+        col("solve_time_s", Float64, "s", "Wall time of the corridor's β sweep."),
+        col("sweep_runs", UInt32, "", "PMP solves in the sweep."),
+    ],
+};
+
+/// PMP trajectory over distance (`<dv>_<nsigma>_<regen|noregen>/trajectory.parquet`).
+pub const PMP_TRAJECTORY: Table = Table {
+    name: "pmp_trajectory",
+    version: 1,
+    doc: "Energy-optimal trajectory by PMP (thesis 4.3) on the corridor grid; forces are interval means from the point to the next.",
+    columns: &[
+        col("s_m", Float64, "m", "Distance."),
+        col("t_s", Float64, "s", "Elapsed driving time."),
+        col("v_mps", Float64, "m/s", "Speed."),
+        col("k_j", Float64, "J", "Kinetic energy K(s)."),
+        col("psi", Float64, "-", "Adjoint ψ(s) of (4.22)."),
+        col("regime", Utf8, "", "Regime of 4.3.2 on the interval from this point (full_power, partial_power, coasting, partial_regen, full_regen, partial_braking, full_braking)."),
+        col("f_t_n", Float64, "N", "Tractive force."),
+        col("f_br_n", Float64, "N", "Regenerative braking force (≤ 0)."),
+        col("f_bl_n", Float64, "N", "Friction braking force (≤ 0)."),
+        col("k_lo_j", Float64, "J", "Corridor lower bound K_l."),
+        col("k_hi_j", Float64, "J", "Corridor upper bound K_u."),
+        col("section", UInt32, "", "Stop-to-stop section."),
+    ],
+};
+
 /// Every table in the project, in flow order (for TABLES.md).
 pub fn all_tables() -> Vec<&'static Table> {
-    vec![&FLEET_LOG, &FILTERED, &DECELERATIONS, &DECELERATION_STATS, &MANIFEST_INPUT]
+    vec![&FLEET_LOG, &FILTERED, &DECELERATIONS, &DECELERATION_STATS, &MANIFEST_INPUT, &PMP_SAVINGS, &PMP_TRAJECTORY]
 }
 
 /// Renders TABLES.md.

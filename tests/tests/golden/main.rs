@@ -6,3 +6,4 @@ mod fixtures;
 mod merge_prop;
 mod stats;
 mod util;
+mod pmp;

@@ -1,0 +1,102 @@
+//! PMP (thesis 4.3) against its direct reference (DP on a fine speed grid, same force model,
+//! corridor and cost 4.12) on the VECTO Urban Delivery cycle with the sample statistics.
+
+use corridor_optimizer::corridor::{Corridor, CorridorSettings, build_corridor};
+use corridor_optimizer::cycle::ReferenceCycle;
+use corridor_optimizer::energy_dp::{self, EnergyDpSettings};
+use corridor_optimizer::force::ForceModel;
+use corridor_optimizer::pmp::{self, Beta, PmpSettings};
+use std::path::PathBuf;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn urban_corridor(dv: f64, ns: f64) -> (Corridor, ForceModel) {
+    let cycle = ReferenceCycle::from_vdri_file(&root().join("sample-data/cycles/vecto/UrbanDelivery.vdri")).unwrap();
+    let stats = corridor_pipeline::stats_table::read_decel_table(&root().join("sample-data/stats/deceleration_stats.parquet")).unwrap();
+    let force = corridor_optimizer::vehicle::Vehicle::load("thesis-ch4").unwrap().force;
+    let c = build_corridor(&cycle, &stats, &force, &CorridorSettings::chapter4(dv, ns).unwrap()).unwrap().corridor;
+    (c, force)
+}
+
+/// The points of sections `first..=last` (with the stop each one leaves from).
+fn slice(c: &Corridor, first: u32, last: u32) -> Corridor {
+    let idx: Vec<usize> = (0..c.len()).filter(|&i| c.section[i] >= first && c.section[i] <= last || (i + 1 < c.len() && c.section[i + 1] == first && c.section[i] + 1 == first)).collect();
+    let pick = |v: &Vec<f64>| idx.iter().map(|&i| v[i]).collect::<Vec<f64>>();
+    Corridor {
+        s_m: pick(&c.s_m),
+        v_ref_mps: pick(&c.v_ref_mps),
+        v_lo_mps: pick(&c.v_lo_mps),
+        v_hi_mps: pick(&c.v_hi_mps),
+        grade: pick(&c.grade),
+        alt_m: pick(&c.alt_m),
+        section: idx.iter().map(|&i| c.section[i].max(first)).collect(),
+    }
+}
+
+fn agree(c: &Corridor, force: &ForceModel, beta: Beta, regen: bool) -> (f64, f64, String) {
+    let p = pmp::solve(c, force, &PmpSettings::new(beta.clone(), regen)).unwrap();
+    let d = energy_dp::solve(c, force, &EnergyDpSettings::new(beta, regen)).unwrap();
+    let de = (p.totals.energy_net_j - d.totals.energy_net_j) / d.totals.energy_net_j;
+    let dt = (p.totals.trip_time_s - d.totals.trip_time_s) / d.totals.trip_time_s;
+    (de, dt, format!("{:?} pmp {:?} dp {:?}", p.status, p.totals, d.totals))
+}
+
+#[test]
+fn pmp_matches_the_direct_reference_on_urban_delivery_sections() {
+    let (c, force) = urban_corridor(4.0, 1.0);
+    // sections 1–3: short urban sections with climbs and descents
+    let part = slice(&c, 1, 3);
+    for v_kmh in [35.0, 45.0] {
+        let beta = Beta::Constant(force.beta_for_speed(v_kmh / 3.6));
+        let (de, dt, what) = agree(&part, &force, beta, false);
+        assert!(de.abs() < 0.005, "energy differs by {:.3} % at v_s = {v_kmh}: {what}", 100.0 * de);
+        assert!(dt.abs() < 0.002, "trip time differs by {:.3} % at v_s = {v_kmh}: {what}", 100.0 * dt);
+    }
+}
+
+#[test]
+fn benchmark_beta_per_subsection_matches_the_direct_reference() {
+    let (c, force) = urban_corridor(1.0, 0.5);
+    let part = slice(&c, 1, 3);
+    let beta = Beta::from_reference(&part, &force);
+    let (de, dt, what) = agree(&part, &force, beta, false);
+    assert!(de.abs() < 0.005 && dt.abs() < 0.002, "{:.3} % / {:.3} %: {what}", 100.0 * de, 100.0 * dt);
+}
+
+/// The whole cycle, PMP against DP, with solve times (run by hand for BENCHMARKS.md):
+/// `cargo test -p corridor-tests --test golden pmp::whole_cycle -- --ignored --nocapture`
+#[test]
+#[ignore]
+fn whole_cycle() {
+    for (dv, ns, bench) in [(1.0, 0.5, true), (4.0, 1.0, false)] {
+        let (c, force) = urban_corridor(dv, ns);
+        for regen in [false, true] {
+            if bench && regen {
+                continue;
+            }
+            let beta = if bench { Beta::from_reference(&c, &force) } else { Beta::Constant(force.beta_for_speed(40.0 / 3.6)) };
+            let p = pmp::solve(&c, &force, &PmpSettings::new(beta.clone(), regen)).unwrap();
+            let d = energy_dp::solve(&c, &force, &EnergyDpSettings::new(beta, regen)).unwrap();
+            let de = (p.totals.energy_net_j - d.totals.energy_net_j) / d.totals.energy_net_j;
+            let dt = (p.totals.trip_time_s - d.totals.trip_time_s) / d.totals.trip_time_s;
+            let approx = p.sections.iter().filter(|s| s.status != pmp::SectionStatus::Solved).count();
+            println!(
+                "| ({dv}, {ns}) {} | {} | {:.4} MJ | {:.4} MJ | {:+.3} % | {:.1} s | {:.1} s | {:+.3} % | {:.2} s | {:.2} s | {}/{} |",
+                if bench { "benchmark" } else { "β(40 km/h)" },
+                if regen { "regen" } else { "no" },
+                p.totals.energy_net_j / 1e6,
+                d.totals.energy_net_j / 1e6,
+                100.0 * de,
+                p.totals.trip_time_s,
+                d.totals.trip_time_s,
+                100.0 * dt,
+                p.solve_time_s,
+                d.solve_time_s,
+                p.sections.len() - approx,
+                p.sections.len()
+            );
+        }
+    }
+}
