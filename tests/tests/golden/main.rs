@@ -9,4 +9,4 @@ mod util;
 
 mod simulate;
 mod corridor;
-
+mod pmp;
