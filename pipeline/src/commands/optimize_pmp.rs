@@ -214,20 +214,9 @@ pub fn write_trajectory(path: &Path, sol: &PmpSolution, force: &ForceModel, corr
     Ok(())
 }
 
-/// Writes a corridor next to its trajectory.
+/// Writes a corridor next to its trajectory (table `corridor`, through the corridor module).
 pub fn write_corridor(path: &Path, c: &Corridor, settings: &serde_json::Value) -> anyhow::Result<()> {
-    let mut df = df!(
-        "s_m" => &c.s_m,
-        "v_ref_mps" => &c.v_ref_mps,
-        "v_lo_mps" => &c.v_lo_mps,
-        "v_hi_mps" => &c.v_hi_mps,
-        "grade" => &c.grade,
-        "alt_m" => &c.alt_m,
-        "section" => &c.section,
-    )?;
-    let mut md = metadata(&corridor_schemas::PMP_SAVINGS, settings);
-    md.insert(corridor_schemas::META_SCHEMA.to_string(), "corridor".to_string());
-    crate::io::write_parquet(path, &mut df, &md)?;
+    crate::corridor::write_corridor(path, c, settings.to_string())?;
     Ok(())
 }
 
@@ -279,7 +268,8 @@ pub fn study(bench: &Corridor, corridors: &[(f64, f64, Corridor)], force: &Force
 }
 
 /// The savings table.
-pub fn savings_frame(rows: &[StudyRow]) -> anyhow::Result<DataFrame> {
+pub fn savings_frame(rows: &[StudyRow], force: &ForceModel) -> anyhow::Result<DataFrame> {
+    let rho_a_cd = force.beta_for_speed(1.0);
     let e_b = rows.iter().find(|r| r.benchmark).map(|r| r.at_bench.energy_net_j).context("no benchmark row")?;
     let col = |f: &dyn Fn(&StudyRow) -> f64| -> Vec<f64> { rows.iter().map(f).collect() };
     let df = df!(
@@ -292,7 +282,7 @@ pub fn savings_frame(rows: &[StudyRow]) -> anyhow::Result<DataFrame> {
         "energy_net_j" => col(&|r| r.at_bench.energy_net_j),
         "trip_time_s" => col(&|r| r.at_bench.trip_time_s),
         "beta" => col(&|r| r.at_bench.beta),
-        "v_s_kmh" => col(&|r| 3.6 * (r.at_bench.beta / (1.3 * 10.0 * 0.5)).cbrt()),
+        "v_s_kmh" => col(&|r| 3.6 * (r.at_bench.beta / rho_a_cd).cbrt()),
         "savings_pct" => col(&|r| 100.0 * (e_b - r.at_bench.energy_net_j) / e_b),
         "loss_air_pct" => col(&|r| 100.0 * r.at_bench.loss_air_j / e_b),
         "loss_roll_pct" => col(&|r| 100.0 * r.at_bench.loss_roll_j / e_b),
@@ -306,7 +296,8 @@ pub fn savings_frame(rows: &[StudyRow]) -> anyhow::Result<DataFrame> {
 }
 
 /// The Markdown report.
-pub fn savings_markdown(rows: &[StudyRow], cycle_name: &str) -> String {
+pub fn savings_markdown(rows: &[StudyRow], force: &ForceModel, cycle_name: &str) -> String {
+    let rho_a_cd = force.beta_for_speed(1.0);
     let e_b = rows.iter().find(|r| r.benchmark).map(|r| r.at_bench.energy_net_j).unwrap_or(f64::NAN);
     let t_b = rows.iter().find(|r| r.benchmark).map(|r| r.at_bench.trip_time_s).unwrap_or(f64::NAN);
     let mut s = format!(
@@ -319,7 +310,7 @@ Losses are normalised by the benchmark's net energy (figs. 4.3, 4.4). Thesis (Tr
     );
     for r in rows {
         let p = &r.at_bench;
-        let vs = if p.beta.is_finite() { format!("{:.1}", 3.6 * (p.beta / (1.3 * 10.0 * 0.5)).cbrt()) } else { "v_ref".into() };
+        let vs = if p.beta.is_finite() { format!("{:.1}", 3.6 * (p.beta / rho_a_cd).cbrt()) } else { "v_ref".into() };
         s.push_str(&format!(
             "| {}{} | {} | {} | {:.1} | {:.2} | {:.3} | {:.1} | {} | {:.2} | {:.1} | {:.1} | {:.1} | {} | {:.2} |\n",
             r.dv_kmh,
@@ -420,9 +411,9 @@ pub fn write_outputs(out: &Path, rows: &[StudyRow], force: &ForceModel, cycle_na
         write_corridor(&dir.join("corridor.parquet"), &r.corridor, settings)?;
         write_trajectory(&dir.join("trajectory.parquet"), &r.closest, force, &r.corridor, settings)?;
     }
-    let mut df = savings_frame(rows)?;
+    let mut df = savings_frame(rows, force)?;
     crate::io::write_parquet(&out.join("savings.parquet"), &mut df, &metadata(&corridor_schemas::PMP_SAVINGS, settings))?;
-    crate::io::write_text(&out.join("savings.md"), &savings_markdown(rows, cycle_name))?;
+    crate::io::write_text(&out.join("savings.md"), &savings_markdown(rows, force, cycle_name))?;
     crate::io::write_text(&out.join("fig_4_2_energy_vs_time.svg"), &fig_4_2(rows))?;
     let pick = [(1.0, 0.5), (6.0, 0.5), (1.0, 2.0)];
     if let Some(svg) = fig_4_5(rows, false, &pick) {
@@ -471,9 +462,8 @@ pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
 /// Reads the cycle, statistics and vehicle and builds the benchmark and the grid's corridors.
 fn load_inputs(args: &Args, grid: &[(f64, f64)]) -> anyhow::Result<(String, ForceModel, Corridor, Vec<(f64, f64, Corridor)>)> {
     use corridor_optimizer::corridor::{CorridorSettings, build_corridor};
-    use corridor_optimizer::cycle::ReferenceCycle;
-    let cycle = ReferenceCycle::from_vdri_file(&args.cycle).with_context(|| format!("reading cycle {}", args.cycle.display()))?;
-    let stats = crate::stats_table::read_decel_table(&args.stats).with_context(|| format!("reading statistics {}", args.stats.display()))?;
+    let cycle = crate::cycle::read_reference_cycle(&args.cycle).with_context(|| format!("reading cycle {}", args.cycle.display()))?;
+    let stats = crate::corridor::read_decel_stats(&args.stats).with_context(|| format!("reading statistics {}", args.stats.display()))?;
     let vehicle = corridor_optimizer::vehicle::Vehicle::load(&args.vehicle).with_context(|| format!("loading vehicle `{}`", args.vehicle))?;
     let force = vehicle.force.clone();
     let build = |dv: f64, ns: f64| -> anyhow::Result<Corridor> {

@@ -2,7 +2,6 @@
 //! corridor and cost 4.12) on the VECTO Urban Delivery cycle with the sample statistics.
 
 use corridor_optimizer::corridor::{Corridor, CorridorSettings, build_corridor};
-use corridor_optimizer::cycle::ReferenceCycle;
 use corridor_optimizer::energy_dp::{self, EnergyDpSettings};
 use corridor_optimizer::force::ForceModel;
 use corridor_optimizer::pmp::{self, Beta, PmpSettings};
@@ -13,8 +12,8 @@ fn root() -> PathBuf {
 }
 
 fn urban_corridor(dv: f64, ns: f64) -> (Corridor, ForceModel) {
-    let cycle = ReferenceCycle::from_vdri_file(&root().join("sample-data/cycles/vecto/UrbanDelivery.vdri")).unwrap();
-    let stats = corridor_pipeline::stats_table::read_decel_table(&root().join("sample-data/stats/deceleration_stats.parquet")).unwrap();
+    let cycle = corridor_pipeline::cycle::read_reference_cycle(&root().join("sample-data/cycles/vecto/UrbanDelivery.vdri")).unwrap();
+    let stats = corridor_pipeline::corridor::read_decel_stats(&root().join("sample-data/stats/deceleration_stats.parquet")).unwrap();
     let force = corridor_optimizer::vehicle::Vehicle::load("thesis-ch4").unwrap().force;
     let c = build_corridor(&cycle, &stats, &force, &CorridorSettings::chapter4(dv, ns).unwrap()).unwrap().corridor;
     (c, force)
