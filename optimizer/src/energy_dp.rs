@@ -251,7 +251,10 @@ mod tests {
         assert_agree(&p, &d, "flat");
     }
 
+    /// ~55 s in debug (fine DP grid, two modes); run with
+    /// `cargo test -p corridor-optimizer --release energy_dp -- --ignored` (or in debug with patience).
     #[test]
+    #[ignore = "slow in debug (~55 s); run with --ignored"]
     fn dp_matches_pmp_on_a_downhill_with_and_without_regen() {
         let f = ForceModel::default();
         let c = corridor(3200.0, 2.0, 15.0, 4.0, 0.6, 0.3, |s| if (1200.0..1500.0).contains(&s) { -0.03 } else { 0.0 });
