@@ -20,10 +20,12 @@
 pub mod corridor;
 pub mod cycle;
 pub mod dp;
+pub mod energy_dp;
 pub mod error;
 pub mod force;
 pub mod heuristic;
 pub mod mpc;
+pub mod pmp;
 pub mod sim;
 pub mod stats;
 pub mod vehicle;

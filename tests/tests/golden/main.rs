@@ -15,3 +15,4 @@ mod dp;
 mod highway;
 mod formats;
 mod synth_truth;
+mod pmp;
