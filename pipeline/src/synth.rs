@@ -362,6 +362,11 @@ fn simulate(cycle: &VectoCycle, sections: &[Section], truck: Truck, set: &SynthS
         match mode {
             Mode::Stopped { until_s } => {
                 v = 0.0;
+                if t >= until_s && s_end - s < 5.0 {
+                    // The final stop of the cycle: the trip ends here (otherwise the driver
+                    // would creep stop-and-go towards s_end until the day is over).
+                    break;
+                }
                 if t >= until_s {
                     mode = Mode::Drive;
                     fade_t0 = t;
