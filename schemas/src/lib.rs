@@ -325,6 +325,10 @@ pub const MPC_SAVINGS: Table = Table {
         col("violation_max_under_kmh", Float64, "km/h", "Largest speed below v_lo at a node."),
         col("violation_distance_m", Float64, "m", "Distance driven outside the corridor (1 m resolution)."),
         col("fallbacks", UInt32, "-", "Steps whose QP was not solved and that used the documented fallback control."),
+        col("soft_steps", UInt32, "-", "Steps whose QP needed its soft corridor bounds (planned excursion above 0.01 km/h)."),
+        col("slack_max_kmh", Float64, "km/h", "Largest excursion outside the corridor a QP planned through its slacks."),
+        col("violation_max_in_step_kmh", Float64, "km/h", "Largest excursion between two nodes (1 m resolution; corridor kinks inside a 20 m step)."),
+        col("dwell_time_s", Float64, "s", "Stop dwell time of the cycle (not part of trip_time_s)."),
         col("qp_builds", UInt32, "-", "Clarabel solver builds (1 when the update path works)."),
         col("qp_updates", UInt32, "-", "In-place data updates (update_P/q/A/b)."),
         col("wall_s", Float64, "s", "Wall time of the closed loop."),
@@ -353,6 +357,7 @@ pub const MPC_TRAJECTORY: Table = Table {
         col("status", Utf8, "", "solved | almost_solved | fallback:<Clarabel status>."),
         col("iterations", UInt32, "-", "Interior-point iterations."),
         col("solve_ms", Float64, "ms", "QP update + solve wall time."),
+        col("slack_kmh", Float64, "km/h", "Largest excursion the step's QP planned through its soft bounds (0 when hard-feasible)."),
     ],
 };
 

@@ -56,6 +56,9 @@ pub struct StepRecord {
     pub applied: Control,
     /// Largest excursion outside the corridor inside the step (1 m resolution), km/h.
     pub worst_out_kmh: f64,
+    /// Largest excursion outside the corridor the QP planned over its horizon through the soft
+    /// bounds' slacks, km/h (0 when the hard bounds were feasible; 0 for fallback/planned steps).
+    pub slack_kmh: f64,
 }
 
 /// Corridor violations of a run, at the nodes (the controller's constraint points) and inside
@@ -115,6 +118,10 @@ pub struct ClosedLoop {
     pub violations: Violations,
     /// Steps that used [`fallback_control`].
     pub fallbacks: usize,
+    /// Steps whose QP needed the soft bounds (planned excursion above [`SLACK_USED_KMH`]), and
+    /// the largest planned excursion, km/h. For the offline reference: nodes of the plan.
+    pub soft_steps: usize,
+    pub slack_max_kmh: f64,
     pub solver: SolverStats,
     /// Wall time of the whole run (QP assembly, solves, plant), s.
     pub wall_s: f64,
@@ -125,6 +132,24 @@ impl ClosedLoop {
     pub fn realtime_factor(&self) -> f64 {
         if self.wall_s > 0.0 { self.trip_time_s / self.wall_s } else { f64::INFINITY }
     }
+}
+
+/// A QP counts as having used its soft bounds when it plans an excursion above this, km/h
+/// (interior-point noise in unused slacks is ~1e-6 J, far below).
+pub const SLACK_USED_KMH: f64 = 0.01;
+
+/// Largest speed excursion outside the corridor that the slacks of `sol` (QP at node k) plan,
+/// km/h.
+pub fn planned_excursion_kmh(grid: &MpcGrid, model: &ForceModel, k: usize, sol: &super::qp::QpSolution) -> f64 {
+    let mut worst = 0.0f64;
+    for (j, (lo, hi)) in sol.slack_lo_j.iter().zip(&sol.slack_hi_j).enumerate() {
+        let i = (k + j + 1).min(grid.n_nodes() - 1);
+        let (kl, ku) = (grid.k_lo_j[i], grid.k_hi_j[i]);
+        let under = model.speed(kl) - model.speed((kl - lo).max(0.0));
+        let over = model.speed(ku + hi) - model.speed(ku);
+        worst = worst.max(under).max(over);
+    }
+    worst * 3.6
 }
 
 /// Nearest-rank percentile of unsorted data (0 for empty input).
@@ -208,7 +233,7 @@ fn drive(
     grid: &MpcGrid,
     plant: &Plant,
     tol_kmh: f64,
-    mut policy: impl FnMut(usize, f64) -> (Control, StepStatus, u32, f64),
+    mut policy: impl FnMut(usize, f64) -> (Control, StepStatus, u32, f64, f64),
     progress: &mut dyn FnMut(usize, usize),
 ) -> (Vec<f64>, Vec<f64>, Vec<StepRecord>, EnergyBreakdown, Violations) {
     let n = grid.n_nodes();
@@ -221,7 +246,7 @@ fn drive(
     let mut energy = EnergyBreakdown::default();
     let mut viol = Violations { tol_kmh, ..Default::default() };
     for k in 0..n - 1 {
-        let (cmd, status, iterations, solve_ms) = policy(k, v);
+        let (cmd, status, iterations, solve_ms, slack_kmh) = policy(k, v);
         let st = plant.advance(&grid.lookup, grid.s_m[k], grid.s_m[k + 1], v, &cmd, tol);
         let mut e = st.energy;
         v = st.v_end_mps;
@@ -254,7 +279,7 @@ fn drive(
             }
         }
         energy.add(&e);
-        steps.push(StepRecord { s_m: grid.s_m[k], status, iterations, solve_ms, command: cmd, applied: st.applied, worst_out_kmh: st.worst_out_mps * 3.6 });
+        steps.push(StepRecord { s_m: grid.s_m[k], status, iterations, solve_ms, command: cmd, applied: st.applied, worst_out_kmh: st.worst_out_mps * 3.6, slack_kmh });
         progress(k + 1, n - 1);
     }
     let _ = v;
@@ -292,6 +317,7 @@ pub fn run_closed_loop(
     let plant = Plant::new(plant_model.clone(), settings.plant_step_m)?;
     let n_h = settings.n_horizon();
     let mut qp = MpcQp::new(controller, n_h, settings.regen, settings.beta_w, settings.max_iter)?;
+    qp.set_slack_penalty(settings.slack_penalty)?;
     let k_floor = controller.kinetic_energy(settings.k_ref_floor_mps);
     let mut prev: Option<Vec<f64>> = None;
     let mut fallbacks = 0;
@@ -309,18 +335,21 @@ pub fn run_closed_loop(
             if sol.usable() {
                 let status = if sol.status == clarabel::solver::SolverStatus::Solved { StepStatus::Solved } else { StepStatus::AlmostSolved };
                 let cmd = sol.controls[0];
+                let slack = planned_excursion_kmh(&grid, controller, k, &sol);
                 prev = Some(sol.k_pred_j);
-                (cmd, status, sol.iterations, sol.solve_ms)
+                (cmd, status, sol.iterations, sol.solve_ms, slack)
             } else {
                 fallbacks += 1;
                 prev = None;
                 let cmd = fallback_control(&grid, controller, k, k0, settings.regen);
-                (cmd, StepStatus::Fallback { reason: format!("{:?}", sol.status) }, sol.iterations, sol.solve_ms)
+                (cmd, StepStatus::Fallback { reason: format!("{:?}", sol.status) }, sol.iterations, sol.solve_ms, 0.0)
             }
         },
         progress,
     );
     let solver = solver_stats(&steps, Some(&qp));
+    let soft_steps = steps.iter().filter(|s| s.slack_kmh > SLACK_USED_KMH).count();
+    let slack_max_kmh = steps.iter().map(|s| s.slack_kmh).fold(0.0, f64::max);
     Ok(ClosedLoop {
         horizon_m: settings.horizon_m,
         n_h,
@@ -338,6 +367,8 @@ pub fn run_closed_loop(
         energy,
         violations,
         fallbacks,
+        soft_steps,
+        slack_max_kmh,
         solver,
         wall_s: t_wall.elapsed().as_secs_f64(),
     })
@@ -361,8 +392,10 @@ pub fn offline_reference(
     let plant = Plant::new(model.clone(), settings.plant_step_m)?;
     let n_h = grid.n_steps();
     let mut qp = MpcQp::new(model, n_h, settings.regen, settings.beta_w, settings.max_iter)?;
+    qp.set_slack_penalty(settings.slack_penalty)?;
     let k_floor = model.kinetic_energy(settings.k_ref_floor_mps);
     let k0 = model.kinetic_energy(grid.v_lo_mps[0]);
+    let mut plan_slack: Vec<f64> = Vec::new();
     let mut kr = initial_reference(&grid, model, 0, k0, n_h, k_floor);
     let mut plan: Option<Vec<f64>> = None;
     let mut fallbacks = 0;
@@ -380,6 +413,12 @@ pub fn offline_reference(
         let moved = new_kr.iter().zip(&kr).map(|(a, b)| (model.speed(*a) - model.speed(*b)).abs()).fold(0.0, f64::max);
         kr = new_kr;
         kr[0] = k0.max(k_floor);
+        plan_slack = (0..n_h)
+            .map(|j| {
+                let one = super::qp::QpSolution { slack_lo_j: vec![sol.slack_lo_j[j]], slack_hi_j: vec![sol.slack_hi_j[j]], ..sol.clone() };
+                planned_excursion_kmh(&grid, model, j, &one)
+            })
+            .collect();
         plan = Some(sol.k_pred_j.clone());
         if moved < 1e-3 {
             break;
@@ -393,7 +432,7 @@ pub fn offline_reference(
         &grid,
         &plant,
         settings.violation_tol_kmh,
-        |k, v| (track(&grid, model, k, model.kinetic_energy(v), plan[k + 1], settings.regen), StepStatus::Planned, 0, 0.0),
+        |k, v| (track(&grid, model, k, model.kinetic_energy(v), plan[k + 1], settings.regen), StepStatus::Planned, 0, 0.0, plan_slack[k]),
         &mut |_, _| {},
     );
     if let Some(s) = steps.first_mut() {
@@ -403,6 +442,8 @@ pub fn offline_reference(
     let mut solver = solver_stats(&[], Some(&qp));
     solver.solve_ms_total = last_ms;
     solver.iterations_max = last_it;
+    let soft_steps = steps.iter().filter(|s| s.slack_kmh > SLACK_USED_KMH).count();
+    let slack_max_kmh = steps.iter().map(|s| s.slack_kmh).fold(0.0, f64::max);
     Ok(ClosedLoop {
         horizon_m: grid.s_m.last().unwrap() - grid.s_m[0],
         n_h,
@@ -420,6 +461,8 @@ pub fn offline_reference(
         energy,
         violations,
         fallbacks,
+        soft_steps,
+        slack_max_kmh,
         solver,
         wall_s: t_wall.elapsed().as_secs_f64(),
     })
@@ -581,7 +624,9 @@ mod tests {
                 c.v_ref_mps[i] = 21.0;
             }
         }
-        let run = run_closed_loop(&c, &m, &m, &settings(400.0, m.beta_for_speed(10.0), false), &mut |_, _| {}).unwrap();
+        // with hard bounds (the thesis's 4.42c) the QP is infeasible and the fallback is used
+        let hard = MpcSettings { slack_penalty: 0.0, ..settings(400.0, m.beta_for_speed(10.0), false) };
+        let run = run_closed_loop(&c, &m, &m, &hard, &mut |_, _| {}).unwrap();
         assert!(run.fallbacks > 0);
         let counted = run.steps.iter().filter(|s| matches!(s.status, StepStatus::Fallback { .. })).count();
         assert_eq!(counted, run.fallbacks);
@@ -589,6 +634,16 @@ mod tests {
         // the fallback drives towards the corridor with full power
         let i = run.steps.iter().position(|s| matches!(s.status, StepStatus::Fallback { .. })).unwrap();
         assert!(run.steps[i].command.f_t_n > 0.0);
+        // with the soft bounds every QP is solved, the planned excursion is reported, and the
+        // truck still leaves the corridor (it cannot be kept) — reported, not hidden
+        let soft = run_closed_loop(&c, &m, &m, &settings(400.0, m.beta_for_speed(10.0), false), &mut |_, _| {}).unwrap();
+        assert_eq!(soft.fallbacks, 0);
+        assert!(soft.soft_steps > 0 && soft.slack_max_kmh > 1.0, "{} {}", soft.soft_steps, soft.slack_max_kmh);
+        assert!(soft.violations.count > 0 && soft.violations.max_under_kmh > 1.0, "{:?}", soft.violations);
+        // and it drives at full power towards the lower bound
+        let j = soft.s_m.iter().position(|&s| s >= 480.0).unwrap();
+        let full = m.max_tractive_force(m.kinetic_energy(soft.v_mps[j]));
+        assert!(soft.steps[j].command.f_t_n > 0.99 * full, "{:?} vs {full}", soft.steps[j].command);
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! The MPC's spatial grid: nodes every ≤ ∆s metres with every stop of the corridor as a node,
 //! corridor bounds in kinetic energy at the nodes (K_l, K_u of 4.42c) and the per-step
-//! dynamics (4.35) from the road grade averaged over the step.
+//! dynamics (4.35), with v_j the exact zero-order-hold convolution of the road grade along the
+//! step (sub-steps of the plant's length).
 
 use super::{env_force_n, StepDynamics};
 use crate::corridor::Corridor;
@@ -207,9 +208,27 @@ impl MpcGrid {
             let len = s1 - s0;
             let n = (len / avg_step_m).ceil().max(1.0) as usize;
             let h = len / n as f64;
-            let env = (0..n).map(|i| env_force_n(model, grid.lookup.grade(s0 + (i as f64 + 0.5) * h))).sum::<f64>() / n as f64;
+            let envs: Vec<f64> = (0..n).map(|i| env_force_n(model, grid.lookup.grade(s0 + (i as f64 + 0.5) * h))).collect();
+            let env = envs.iter().sum::<f64>() / n as f64;
             grid.env_n.push(env);
-            grid.dynamics.push(StepDynamics::new(model, len, env));
+            let mut d = StepDynamics::new(model, len, env);
+            // v_j of (4.35c) for a grade that varies inside the step: the exact convolution
+            // −∫ e^{A_c (∆s − τ)} m g (sin α + c_r cos α)(τ) dτ with the grade constant on each
+            // sub-step (what the plant integrates), not the uniform mean: with the mean, a stop
+            // reached exactly in the QP's model is overshot by the plant by tens of J when the
+            // grade changes inside the step.
+            let ac = -model.air_coeff();
+            if ac.abs() * len > 1e-12 {
+                d.v = -envs
+                    .iter()
+                    .enumerate()
+                    .map(|(i, e)| {
+                        let (t0, t1) = (i as f64 * h, (i + 1) as f64 * h);
+                        e * ((ac * (len - t0)).exp() - (ac * (len - t1)).exp()) / ac
+                    })
+                    .sum::<f64>();
+            }
+            grid.dynamics.push(d);
         }
         Ok(grid)
     }

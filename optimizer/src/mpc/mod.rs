@@ -115,6 +115,9 @@ pub struct MpcSettings {
     /// A node counts as a corridor violation when its speed is outside the corridor by more than
     /// this, km/h.
     pub violation_tol_kmh: f64,
+    /// L1 penalty ρ of the soft corridor bounds, J of cost per J of kinetic energy outside the
+    /// corridor ([`qp`] module docs); 0 = hard bounds as in the thesis's 4.42c.
+    pub slack_penalty: f64,
 }
 
 impl Default for MpcSettings {
@@ -129,6 +132,7 @@ impl Default for MpcSettings {
             plant_step_m: 1.0,
             max_iter: 200,
             violation_tol_kmh: 0.1,
+            slack_penalty: qp::DEFAULT_SLACK_PENALTY,
         }
     }
 }
@@ -152,6 +156,9 @@ impl MpcSettings {
         }
         if !(self.violation_tol_kmh.is_finite() && self.violation_tol_kmh >= 0.0) {
             return Err(crate::Error::invalid("violation_tol_kmh", format!("must be >= 0, got {}", self.violation_tol_kmh)));
+        }
+        if !(self.slack_penalty.is_finite() && self.slack_penalty >= 0.0) {
+            return Err(crate::Error::invalid("slack_penalty", format!("must be finite and >= 0, got {}", self.slack_penalty)));
         }
         if self.horizon_m < self.ds_m {
             return Err(crate::Error::invalid(

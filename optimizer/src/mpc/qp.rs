@@ -10,6 +10,31 @@
 //! power tangent F_t − a_2 K_j ≤ a_1 (4.42d), F_t ≤ F_t,max, −F_t ≤ 0 (4.42e), and F_b ≤ 0,
 //! −F_b ≤ F_b,max (4.42f) — or, with regeneration, F_br + F_bl ≤ 0, −F_br − F_bl ≤ F_b,max
 //! (4.45a), F_br ≤ 0, F_bl ≤ 0 and −F_br + c K_j ≤ d, the tangent of (4.45b).
+//!
+//! Soft corridor bounds (not in the thesis, which does not say what happens when 4.42 is
+//! infeasible): after the controls come the slacks σ_lo,j, σ_hi,j ≥ 0 of j = 1..N_H (scaled by
+//! [`K_SCALE_J`]), the state bounds read K_j − σ_hi,j ≤ K_u,j and −K_j − σ_lo,j ≤ −K_l,j, and
+//! the cost gains ρ Σ (σ_lo,j + σ_hi,j) — an exact L1 penalty: for ρ larger than every
+//! Lagrange multiplier of the hard bounds the soft QP has the hard QP's solution whenever the
+//! hard QP is feasible, and otherwise the least total excursion (in J of kinetic energy, summed
+//! over the nodes: against a grossly unreachable lower bound it may run above K_u before it to
+//! be less far below K_l at many nodes after it; on the real corridors the slacks are hairs,
+//! see the README). With
+//! ρ = 0 ([`MpcQp::set_slack_penalty`]) the slacks' coefficients in the bound rows are
+//! structural zeros and the bounds are hard (the thesis's 4.42c). The last 2 N_H inequality
+//! rows are −σ ≤ 0.
+//!
+//! The power tangents (4.39, 4.45b) are taken not at K_r,j itself but at
+//! K*_j = max(K_c, clamp(K_r,j, K_l,j, K_u,j)) for j ≥ 1 and K*_0 = max(K_c, K_0): the tangent
+//! of the convex P√(m/2K) lies below it everywhere (conservative), is exact at K*_j, and
+//! - K_c is the corner where P_max√(m/2K) = F_t,max (10 m/s for Table 4.1; for regeneration
+//!   where P_br,max√(m/2K) = F_b,max): below the corner the force limit F_t,max binds, and the
+//!   tangent at K_c is ≥ F_t,max there, so the whole force-limited range is exact instead of
+//!   being cut off by a steep tangent around a low reference (at K_r = 2 m/s the thesis's
+//!   tangent forbids any traction above 3.5 m/s);
+//! - the solution must lie in [K_l,j, K_u,j], so a reference outside the corridor is moved to
+//!   the nearest bound; in particular the tangent is exact at K_l,j, where a lower bound that is
+//!   the full-power envelope (after every stop) needs full power.
 
 use super::{grid::MpcGrid, StepDynamics};
 use crate::force::ForceModel;
@@ -25,6 +50,18 @@ pub const K_SCALE_J: f64 = 1e3;
 pub const F_SCALE_N: f64 = 1e3;
 /// Cost unit, J.
 pub const COST_SCALE_J: f64 = 1e3;
+/// Default L1 penalty ρ of the corridor slacks, J of cost per J of kinetic energy outside the
+/// corridor. The multipliers of the hard bounds are of order 1 (1 J more kinetic energy at a
+/// node costs about 1 J of traction, and β dt/dK is ~1e-2 at urban speeds), so 20 is exact
+/// with a margin; much larger values (1e3) cost Clarabel accuracy and iterations.
+pub const DEFAULT_SLACK_PENALTY: f64 = 20.0;
+
+/// Kinetic energy where the power limit P √(m/2K) equals the force limit F (the corner speed
+/// P/F), J.
+pub fn corner_k(mass_kg: f64, power_w: f64, force_n: f64) -> f64 {
+    let v = power_w / force_n;
+    0.5 * mass_kg * v * v
+}
 
 /// One applied control (forces over one step), N. Braking forces are ≤ 0.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
@@ -87,8 +124,13 @@ pub struct QpSolution {
     pub k_pred_j: Vec<f64>,
     /// Controls of the N_H steps.
     pub controls: Vec<Control>,
-    /// Value of (4.42a) including the constants p_j, J.
+    /// Value of (4.42a) including the constants p_j and the slack penalty, J.
     pub objective_j: f64,
+    /// Slacks σ_lo,j and σ_hi,j of nodes j = 1..N_H (entry j − 1), J of kinetic energy the
+    /// prediction is below K_l,j / above K_u,j (0 with hard bounds, ~1e-6 J interior-point noise
+    /// when unused).
+    pub slack_lo_j: Vec<f64>,
+    pub slack_hi_j: Vec<f64>,
 }
 
 impl QpSolution {
@@ -147,6 +189,7 @@ pub struct MpcQp {
     regen: bool,
     beta_w: f64,
     max_iter: u32,
+    slack_penalty: f64,
     n_vars: usize,
     n_eq: usize,
     n_ineq: usize,
@@ -186,15 +229,31 @@ impl MpcQp {
             regen,
             beta_w,
             max_iter,
-            n_vars: n_h + 1 + nu * n_h,
+            slack_penalty: DEFAULT_SLACK_PENALTY,
+            n_vars: n_h + 1 + nu * n_h + 2 * n_h,
             n_eq: n_h + 1,
-            n_ineq: 2 * n_h + per_step_ineq * n_h,
+            n_ineq: 2 * n_h + per_step_ineq * n_h + 2 * n_h,
             p_perm: Vec::new(),
             a_perm: Vec::new(),
             solver: None,
             builds: 0,
             updates: 0,
         })
+    }
+
+    /// Sets the L1 penalty ρ of the corridor slacks (J per J); 0 makes the bounds hard. Only
+    /// values change, so it may be called between solves without a rebuild.
+    pub fn set_slack_penalty(&mut self, rho: f64) -> crate::Result<()> {
+        if !(rho.is_finite() && rho >= 0.0) {
+            return Err(crate::Error::invalid("slack_penalty", format!("must be finite and >= 0, got {rho}")));
+        }
+        self.slack_penalty = rho;
+        Ok(())
+    }
+
+    /// The L1 penalty of the corridor slacks (0 = hard bounds).
+    pub fn slack_penalty(&self) -> f64 {
+        self.slack_penalty
     }
 
     /// Horizon N_H in steps.
@@ -223,6 +282,14 @@ impl MpcQp {
     fn col_u(&self, j: usize, u: usize) -> usize {
         self.n_h + 1 + j * self.nu() + u
     }
+    /// σ_lo of node j (1..=N_H).
+    fn col_slo(&self, j: usize) -> usize {
+        self.n_h + 1 + self.n_h * self.nu() + (j - 1)
+    }
+    /// σ_hi of node j (1..=N_H).
+    fn col_shi(&self, j: usize) -> usize {
+        self.n_h + 1 + self.n_h * self.nu() + self.n_h + (j - 1)
+    }
 
     /// Step dynamics and length of horizon step j (global step k + j; zero-length padding
     /// beyond the cycle end).
@@ -248,11 +315,19 @@ impl MpcQp {
         let mut b = Vec::with_capacity(self.n_eq + self.n_ineq);
         let mut constant_j = 0.0;
         // cost (4.42a, 4.43)
+        // A step that starts at a stop starts from standstill, whatever K the prediction carries
+        // into the stop node (the driver brakes it away there; with soft bounds it may be > 0):
+        // its dynamics, time and power rows do not depend on K_j.
+        let from_stop = |j: usize| {
+            let g = inp.k_index + j;
+            g < grid.n_steps() && grid.is_stop[g]
+        };
         for j in 0..n_h {
             let (ds, _) = Self::step(grid, inp.k_index + j);
             let (c2, c1, c0) = time_taylor(m.mass_kg, ds, inp.k_ref_j[j]);
-            p.push((self.col_k(j), self.col_k(j), 2.0 * self.beta_w * c2 * ks * ks / cs));
-            q[self.col_k(j)] = self.beta_w * c1 * ks / cs;
+            let w = if from_stop(j) { 0.0 } else { 1.0 };
+            p.push((self.col_k(j), self.col_k(j), w * 2.0 * self.beta_w * c2 * ks * ks / cs));
+            q[self.col_k(j)] = w * self.beta_w * c1 * ks / cs;
             constant_j += self.beta_w * c0;
             q[self.col_u(j, 0)] = ds * fs / cs;
             if self.regen {
@@ -260,6 +335,12 @@ impl MpcQp {
             }
         }
         q[self.col_k(n_h)] = -ks / cs; // residual kinetic energy credited
+        let soft = self.slack_penalty > 0.0;
+        let rho = if soft { self.slack_penalty } else { 1.0 };
+        for j in 1..=n_h {
+            q[self.col_slo(j)] = rho * ks / cs;
+            q[self.col_shi(j)] = rho * ks / cs;
+        }
         // equality rows: K_0 given (4.42g), dynamics (4.42b)
         let mut row = 0;
         a.push((row, self.col_k(0), 1.0));
@@ -268,7 +349,7 @@ impl MpcQp {
         for j in 0..n_h {
             let (_, d) = Self::step(grid, inp.k_index + j);
             a.push((row, self.col_k(j + 1), 1.0));
-            a.push((row, self.col_k(j), -d.a));
+            a.push((row, self.col_k(j), if from_stop(j) { 0.0 } else { -d.a }));
             for u in 0..nu {
                 a.push((row, self.col_u(j, u), -d.b * fs / ks));
             }
@@ -276,23 +357,37 @@ impl MpcQp {
             row += 1;
         }
         debug_assert_eq!(row, self.n_eq);
-        // state bounds (4.42c) on K_1..K_NH
+        // state bounds (4.42c) on K_1..K_NH, soft unless the penalty is 0
+        let sc = if soft { -1.0 } else { 0.0 };
         for j in 1..=n_h {
             let i = node(j);
             a.push((row, self.col_k(j), 1.0));
+            a.push((row, self.col_shi(j), sc));
             b.push(grid.k_hi_j[i] / ks);
             row += 1;
             a.push((row, self.col_k(j), -1.0));
+            a.push((row, self.col_slo(j), sc));
             b.push(-grid.k_lo_j[i] / ks);
             row += 1;
         }
         let sq8 = (m.mass_kg / 8.0).sqrt();
+        let kc_t = corner_k(m.mass_kg, m.p_max_w, m.f_t_max_n);
+        let kc_r = corner_k(m.mass_kg, m.p_rb_max_w, m.f_b_max_n);
         for j in 0..n_h {
-            let kr = inp.k_ref_j[j];
+            // tangent point K*_j (module docs): the corridor of node j, never below the corner
+            let kr_in = if j == 0 {
+                inp.k_ref_j[0]
+            } else {
+                let i = node(j);
+                inp.k_ref_j[j].clamp(grid.k_lo_j[i], grid.k_hi_j[i].max(grid.k_lo_j[i]))
+            };
+            let kr = kr_in.max(kc_t);
+            let kr_b = kr_in.max(kc_r).max(1e-9);
             let (a1, a2) = power_tangent(m.mass_kg, m.p_max_w, kr);
+            let wk = if from_stop(j) { 0.0 } else { 1.0 };
             // F_t − a2 K_j ≤ a1  (4.41b / 4.42d)
             a.push((row, self.col_u(j, 0), 1.0));
-            a.push((row, self.col_k(j), -a2 * ks / fs));
+            a.push((row, self.col_k(j), -wk * a2 * ks / fs));
             b.push(a1 / fs);
             row += 1;
             // 0 ≤ F_t ≤ F_t,max (4.42e)
@@ -328,13 +423,22 @@ impl MpcQp {
                 b.push(0.0);
                 row += 1;
                 // −P_br √(m/8)(3 K_r^{-1/2} − K_r^{-3/2} K) ≤ F_br  (4.45b)
-                let c = m.p_rb_max_w * sq8 * kr.powf(-1.5);
-                let d = 3.0 * m.p_rb_max_w * sq8 * kr.powf(-0.5);
+                let c = m.p_rb_max_w * sq8 * kr_b.powf(-1.5);
+                let d = 3.0 * m.p_rb_max_w * sq8 * kr_b.powf(-0.5);
                 a.push((row, self.col_u(j, 1), -1.0));
-                a.push((row, self.col_k(j), c * ks / fs));
+                a.push((row, self.col_k(j), wk * c * ks / fs));
                 b.push(d / fs);
                 row += 1;
             }
+        }
+        // σ ≥ 0
+        for j in 1..=n_h {
+            a.push((row, self.col_slo(j), -1.0));
+            b.push(0.0);
+            row += 1;
+            a.push((row, self.col_shi(j), -1.0));
+            b.push(0.0);
+            row += 1;
         }
         debug_assert_eq!(row, self.n_eq + self.n_ineq);
         Assembled { p, q, a, b, constant_j }
@@ -413,6 +517,8 @@ impl MpcQp {
                 }
             })
             .collect();
+        let slack_lo_j = (1..=self.n_h).map(|j| sol.x[self.col_slo(j)].max(0.0) * K_SCALE_J).collect();
+        let slack_hi_j = (1..=self.n_h).map(|j| sol.x[self.col_shi(j)].max(0.0) * K_SCALE_J).collect();
         QpSolution {
             status: sol.status,
             iterations: sol.iterations,
@@ -420,6 +526,8 @@ impl MpcQp {
             k_pred_j,
             controls,
             objective_j: sol.obj_val * COST_SCALE_J + asm.constant_j,
+            slack_lo_j,
+            slack_hi_j,
         }
     }
 }
@@ -541,6 +649,95 @@ mod tests {
             let k = f * kr;
             assert!(a1 + a2 * k <= 250_000.0 * (m / (2.0 * k)).sqrt() + 1e-9);
         }
+    }
+
+    #[test]
+    fn soft_bounds_are_exact_when_the_hard_qp_is_feasible() {
+        // exact L1 penalty: the same solution as the hard QP, no slack used
+        let (model, grid) = graded_grid(0.02);
+        let n_h = 15;
+        let kr: Vec<f64> = (0..=n_h).map(|j| model.kinetic_energy(14.0 + 0.1 * j as f64)).collect();
+        let inp = QpInput { grid: &grid, k_index: 0, k0_j: model.kinetic_energy(14.5), k_ref_j: &kr };
+        let mut hard = MpcQp::new(&model, n_h, false, 30_000.0, 200).unwrap();
+        hard.set_slack_penalty(0.0).unwrap();
+        let mut soft = MpcQp::new(&model, n_h, false, 30_000.0, 200).unwrap();
+        let (h, s) = (hard.solve(&inp, false), soft.solve(&inp, false));
+        assert!(h.usable() && s.usable());
+        for (a, b) in h.k_pred_j.iter().zip(&s.k_pred_j) {
+            assert!((a - b).abs() < 1e-5 * a, "K {a} vs {b}");
+        }
+        assert!(s.slack_lo_j.iter().chain(&s.slack_hi_j).all(|&x| x < 1.0), "{:?}", s.slack_lo_j);
+        assert!((h.objective_j - s.objective_j).abs() < 1e-6 * h.objective_j.abs());
+        // an unreachable lower bound: hard is infeasible, soft returns the least excursion
+        let mut c = flat_corridor(400.0, 15.0, 1.0);
+        for i in 0..c.s_m.len() {
+            if c.s_m[i] >= 100.0 {
+                (c.v_lo_mps[i], c.v_hi_mps[i]) = (25.0, 27.0);
+            }
+        }
+        let g2 = MpcGrid::new(&c, &model, 20.0, 1.0).unwrap();
+        let k0 = model.kinetic_energy(15.0);
+        let kr = vec![k0; n_h + 1];
+        let inp = QpInput { grid: &g2, k_index: 0, k0_j: k0, k_ref_j: &kr };
+        let (h, s) = (hard.solve(&inp, false), soft.solve(&inp, false));
+        assert!(!h.usable(), "{:?}", h.status);
+        assert!(s.usable(), "{:?}", s.status);
+        // it accelerates with full power (force-limited below 10 m/s, here the power limit)
+        assert!(s.controls[0].f_t_n > 0.999 * model.max_tractive_force(k0), "{:?}", s.controls[0]);
+        assert!(s.slack_lo_j[4] > 1e5, "{:?}", s.slack_lo_j);
+        // the L1 penalty minimises the total excursion: here it pays to run above v_hi before
+        // the jump (K_u slack at nodes 2–4) to be less far below v_lo at the 11 nodes after it
+        let total = |x: &QpSolution| x.slack_lo_j.iter().chain(&x.slack_hi_j).sum::<f64>();
+        let mut x = s.clone();
+        x.slack_hi_j.iter_mut().for_each(|v| *v = 0.0);
+        assert!(total(&s) > total(&x), "the upper slack is used: {:?}", s.slack_hi_j);
+    }
+
+    #[test]
+    fn the_power_tangent_is_taken_in_the_corridor_and_above_the_corner() {
+        let (model, grid) = graded_grid(0.0);
+        let n_h = 3;
+        let qp = MpcQp::new(&model, n_h, false, 30_000.0, 200).unwrap();
+        // references far below the corridor [13, 17] m/s and at 2 m/s (the floor)
+        let kr: Vec<f64> = [11.0, 2.0, 5.0, 20.0].iter().map(|&v| model.kinetic_energy(v)).collect();
+        let mx = qp.matrices(&QpInput { grid: &grid, k_index: 0, k0_j: kr[0], k_ref_j: &kr });
+        let row = |j: usize| mx.n_eq + 2 * n_h + 5 * j;
+        let expect = [11.0, 13.0, 13.0, 17.0]; // K_0 as measured; clamped into the corridor
+        for j in 0..n_h {
+            let (a1, a2) = power_tangent(model.mass_kg, model.p_max_w, model.kinetic_energy(expect[j]));
+            assert!((mx.b[row(j)] - a1 / F_SCALE_N).abs() < 1e-9 * a1, "step {j}");
+            assert!((get(&mx.a, row(j), j) + a2 * K_SCALE_J / F_SCALE_N).abs() < 1e-9 * a2.abs() * 1e3, "step {j}");
+            // exact at K*, conservative elsewhere
+            let ks = model.kinetic_energy(expect[j]);
+            assert!((a1 + a2 * ks - model.max_tractive_force(ks)).abs() < 1e-6);
+        }
+        // below the corner (10 m/s) the tangent at the corner is at least F_t,max: not binding
+        let kc = corner_k(model.mass_kg, model.p_max_w, model.f_t_max_n);
+        assert!((model.speed(kc) - 10.0).abs() < 1e-12);
+        let (a1, a2) = power_tangent(model.mass_kg, model.p_max_w, kc);
+        for v in [0.0, 3.0, 7.0, 10.0] {
+            assert!(a1 + a2 * model.kinetic_energy(v) >= model.f_t_max_n - 1e-6);
+        }
+    }
+
+    #[test]
+    fn a_step_from_a_stop_starts_from_standstill() {
+        let m = ForceModel::default();
+        let c = crate::mpc::fixtures::stop_corridor(&[(200.0, 12.0), (200.0, 12.0)], 1.0, 0.5, |_| 0.0);
+        let grid = MpcGrid::new(&c, &m, 20.0, 1.0).unwrap();
+        let stop = grid.is_stop.iter().position(|&x| x).unwrap();
+        let n_h = 4;
+        let qp = MpcQp::new(&m, n_h, true, 30_000.0, 200).unwrap();
+        let k = stop - 2;
+        let kr = vec![m.kinetic_energy(5.0); n_h + 1];
+        let mx = qp.matrices(&QpInput { grid: &grid, k_index: k, k0_j: kr[0], k_ref_j: &kr });
+        let js = stop - k; // horizon index of the stop node
+        // the dynamics row of the step leaving the stop has no K_js term, nor its time cost
+        assert_eq!(get(&mx.a, 1 + js, js), 0.0);
+        assert_eq!(get(&mx.a, 1 + js - 1, js - 1), -grid.dynamics[k + js - 1].a);
+        assert_eq!(get(&mx.p, js, js), 0.0);
+        assert_eq!(mx.q[js], 0.0);
+        assert!(get(&mx.p, js - 1, js - 1) > 0.0);
     }
 
     #[test]

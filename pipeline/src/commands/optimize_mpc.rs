@@ -155,6 +155,7 @@ fn write_trajectory(path: &Path, r: &ClosedLoop, md: &BTreeMap<String, String>) 
         "status" => status,
         "iterations" => iters,
         "solve_ms" => step(&|s| s.solve_ms),
+        "slack_kmh" => step(&|s| s.slack_kmh),
     )?;
     debug_assert_eq!(df.height(), n);
     crate::io::write_parquet(path, &mut df, md)?;
@@ -169,6 +170,8 @@ struct Row {
     opt_energy_j: f64,
     rel: f64,
     inside: bool,
+    /// Stop dwell time of the cycle, s (not part of `trip_time_s`, as in `optimize pmp`).
+    dwell_s: f64,
 }
 
 /// Runs the command.
@@ -178,6 +181,7 @@ pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
         .with_context(|| format!("reading cycle {}", args.cycle.display()))?;
     let table = crate::corridor::read_decel_stats(&args.stats)
         .with_context(|| format!("reading statistics {}", args.stats.display()))?;
+    let dwell_s = cycle.total_stop_s();
     let csettings = corridor_optimizer::corridor::CorridorSettings::chapter4(args.dv_kmh, args.nsigma)?;
     let build = corridor_optimizer::corridor::build_corridor(&cycle, &table, &model, &csettings)
         .context("building the corridor")?;
@@ -250,7 +254,7 @@ pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
                 run.violations.count
             );
         }
-        rows.push(Row { horizon_m: h, regen: args.regen, opt_energy_j: opt, rel: run.energy.net_j / opt, inside, run });
+        rows.push(Row { horizon_m: h, regen: args.regen, opt_energy_j: opt, rel: run.energy.net_j / opt, inside, dwell_s, run });
     }
     let settings_json = serde_json::json!({
         "mpc": base, "corridor": { "dv_kmh": args.dv_kmh, "nsigma": args.nsigma }, "beta_kmh": v_beta * 3.6,
@@ -297,6 +301,10 @@ fn write_savings(out: &Path, rows: &[Row], _curve: &[(f64, f64, f64, ClosedLoop)
         "violation_max_under_kmh" => f(&|r| r.run.violations.max_under_kmh),
         "violation_distance_m" => f(&|r| r.run.violations.distance_m),
         "fallbacks" => rows.iter().map(|r| r.run.fallbacks as u32).collect::<Vec<u32>>(),
+        "soft_steps" => rows.iter().map(|r| r.run.soft_steps as u32).collect::<Vec<u32>>(),
+        "slack_max_kmh" => f(&|r| r.run.slack_max_kmh),
+        "violation_max_in_step_kmh" => f(&|r| r.run.violations.max_in_step_kmh),
+        "dwell_time_s" => f(&|r| r.dwell_s),
         "qp_builds" => rows.iter().map(|r| r.run.solver.builds as u32).collect::<Vec<u32>>(),
         "qp_updates" => rows.iter().map(|r| r.run.solver.updates as u32).collect::<Vec<u32>>(),
         "wall_s" => f(&|r| r.run.wall_s),
@@ -336,19 +344,29 @@ fn savings_md(rows: &[Row], curve: &[(f64, f64, f64, ClosedLoop)], args: &Args, 
          optimum is swept over β and interpolated linearly in trip time, as figure 4.2). Losses are \
          percentages of the optimum's net energy.\n"
     );
-    let _ = writeln!(s, "| horizon | energy net | trip time | rel. to optimum | air | rolling | braking | solve ms median / p99 / max | iterations median / max | fallbacks | violations (nodes, max over/under km/h, m outside) | real-time factor |");
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(
+        s,
+        "Trip time is driving time: the cycle's stop dwell time ({:.0} s) is not included, as in `optimize pmp`. \
+         Corridor bounds are soft in the QP (exact L1 penalty, used only where the hard QP is infeasible): \
+         `soft steps` counts the QPs that planned an excursion, `slack` is the largest planned one. \
+         Violations are measured on the plant at the 20 m nodes; `in-step` is the largest excursion between nodes \
+         (1 m resolution: corridor kinks between two nodes, a discretisation effect).\n",
+        rows.first().map_or(0.0, |r| r.dwell_s)
+    );
+    let _ = writeln!(s, "| horizon | energy net | trip time | rel. to optimum | air | rolling | braking | solve ms median / p99 / max | iterations median / max | fallbacks | soft steps, slack km/h | violations (nodes, max over/under km/h, m outside) | in-step km/h | real-time factor |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for r in rows {
         let e = &r.run.energy;
         let pct = |x: f64| 100.0 * x / r.opt_energy_j;
         let _ = writeln!(
             s,
-            "| {} m | {:.2} MJ | {:.0} s | {:.1} %{} | {:.1} % | {:.1} % | {:.1} % | {:.2} / {:.2} / {:.2} | {} / {} | {} | {}, {:.2}/{:.2}, {:.0} | {:.0} s/s |",
+            "| {} m | {:.2} MJ | {:.0} s | {:.1} %{} | {:.1} % | {:.1} % | {:.1} % | {:.2} / {:.2} / {:.2} | {} / {} | {} | {}, {:.3} | {}, {:.2}/{:.2}, {:.0} | {:.2} | {:.0} s/s |",
             r.horizon_m, e.net_j / 1e6, r.run.trip_time_s, 100.0 * r.rel, if r.inside { "" } else { " (extrap.)" },
             pct(e.air_j), pct(e.roll_j), pct(e.brake_j),
             r.run.solver.solve_ms_median, r.run.solver.solve_ms_p99, r.run.solver.solve_ms_max,
-            r.run.solver.iterations_median, r.run.solver.iterations_max, r.run.fallbacks,
+            r.run.solver.iterations_median, r.run.solver.iterations_max, r.run.fallbacks, r.run.soft_steps, r.run.slack_max_kmh,
             r.run.violations.count, r.run.violations.max_over_kmh, r.run.violations.max_under_kmh, r.run.violations.distance_m,
+            r.run.violations.max_in_step_kmh,
             r.run.realtime_factor(),
         );
     }
