@@ -132,18 +132,28 @@ impl Plant {
             let (d2, _) = f(k + 0.5 * h * d1);
             let (d3, _) = f(k + 0.5 * h * d2);
             let (d4, _) = f(k + h * d3);
-            let k_new = (k + h / 6.0 * (d1 + 2.0 * d2 + 2.0 * d3 + d4)).max(0.0);
+            let k_raw = k + h / 6.0 * (d1 + 2.0 * d2 + 2.0 * d3 + d4);
+            let k_new = k_raw.max(0.0);
             let (_, ap_b) = f(k_new);
             // trapezoid for the K-dependent flows, exact for the constant ones
             let ft = 0.5 * (ap_a.f_t_n + ap_b.f_t_n);
             let fbr = 0.5 * (ap_a.f_br_n + ap_b.f_br_n);
             let fbl = 0.5 * (ap_a.f_bl_n + ap_b.f_bl_n);
-            e.traction_j += ft * h;
-            e.regen_j += -m.gamma_r * fbr * h;
-            e.brake_j += (-fbl - (1.0 - m.gamma_r) * fbr) * h;
-            e.air_j += m.air_coeff() * 0.5 * (k + k_new) * h;
-            e.roll_j += -m.rolling_force(grade) * h;
-            e.potential_j += -m.grade_force(grade) * h;
+            let (trac, regen) = (ft * h, -m.gamma_r * fbr * h);
+            let (air, roll, pot) = (m.air_coeff() * 0.5 * (k + k_new) * h, -m.rolling_force(grade) * h, -m.grade_force(grade) * h);
+            let mut brake = (-fbl - (1.0 - m.gamma_r) * fbr) * h;
+            if k_raw < 0.0 && brake > 0.0 {
+                // the truck comes to rest inside the sub-step under braking (a plant that brakes
+                // harder than the controller expects, e.g. a lighter one): the brakes then hold
+                // it and dissipate only what was left, not F_b over the whole sub-step
+                brake = (k + trac - regen - air - roll - pot).max(0.0);
+            }
+            e.traction_j += trac;
+            e.regen_j += regen;
+            e.brake_j += brake;
+            e.air_j += air;
+            e.roll_j += roll;
+            e.potential_j += pot;
             sum_applied.f_t_n += ft * h;
             sum_applied.f_br_n += fbr * h;
             sum_applied.f_bl_n += fbl * h;

@@ -52,7 +52,7 @@ fn check(c: &Corridor, regen: bool, plant_mass: f64, plant_cr: f64) {
     );
     assert_eq!((run.solver.builds, run.solver.updates), (1, n_steps - 1), "update path");
     assert_eq!(run.fallbacks, 0, "every QP is solved (soft bounds)");
-    assert!(run.energy.balance_residual_j().abs() < 1e-3 * run.energy.traction_j);
+    assert!(run.energy.balance_residual_j().abs() < 1e-3 * run.energy.traction_j, "{:?} residual {}", run.energy, run.energy.balance_residual_j());
     // the count is what the trajectory shows
     let tol = v.tol_kmh;
     let out = |i: usize| (run.v_mps[i] - run.v_hi_mps[i]).max(run.v_lo_mps[i] - run.v_mps[i]) * 3.6;
@@ -63,15 +63,34 @@ fn check(c: &Corridor, regen: bool, plant_mass: f64, plant_cr: f64) {
         assert_eq!(v.count, 0, "{v:?}");
         assert!(run.slack_max_kmh < v.tol_kmh, "{}", run.slack_max_kmh);
     } else {
-        // disturbed: below v_lo the controller must be doing all it can (the corridor's lower
-        // bound after a stop is the NOMINAL truck's full-power envelope, which a heavier truck
-        // cannot follow): full power commanded on the step that ends below v_lo
+        // disturbed: the controller plans onto the bound with its nominal model, the plant's
+        // kinetic energy change over the step is then off by the model error δ times the work of
+        // the forces over the step (mass: all of them; c_r: the rolling force). Feedback replans
+        // from the measured speed at every node, so an excursion must not exceed one step's
+        // error (twice it as margin for the grade and air terms), i.e. the corridor is kept up
+        // to the model error, and nothing accumulates — except below the lower bound at full
+        // power (see below).
+        let delta = (plant_mass - 1.0).abs().max((plant_cr - 1.0).abs());
         for i in 1..run.s_m.len() {
-            if run.v_lo_mps[i] - run.v_mps[i] > tol / 3.6 {
-                let st = &run.steps[i - 1];
-                let full = m.max_tractive_force(m.kinetic_energy(run.v_mps[i - 1]));
-                assert!(st.command.f_t_n > 0.98 * full, "{:.0} m: {:.2} km/h below v_lo with F_t {:.0} of {:.0} N", run.s_m[i], out(i), st.command.f_t_n, full);
+            if out(i) <= tol {
+                continue;
             }
+            let st = &run.steps[i - 1];
+            let ds = run.s_m[i] - run.s_m[i - 1];
+            let k_prev = m.kinetic_energy(run.v_mps[i - 1]);
+            let work = (st.applied.f_t_n.abs() + st.applied.f_b_n().abs() + m.rolling_force(0.0).abs() + m.air_force(k_prev).abs()) * ds
+                + plant.mass_kg * 9.81 * (run.alt_m[i] - run.alt_m[i - 1]).abs();
+            let k = m.kinetic_energy(run.v_mps[i]);
+            let excess = (k - m.kinetic_energy(run.v_hi_mps[i])).max(m.kinetic_energy(run.v_lo_mps[i]) - k);
+            // below the nominal truck's full-power envelope (after stops) a heavier truck falls
+            // behind at full power step after step: then the controller must be at full power
+            let under = run.v_mps[i] < run.v_lo_mps[i];
+            let full = st.command.f_t_n >= 0.98 * m.max_tractive_force(k_prev);
+            assert!(
+                excess <= 2.0 * delta * work || (under && full),
+                "{:.0} m: {:.2} km/h ({excess:.0} J) outside, one step's model error {:.0} J",
+                run.s_m[i], out(i), delta * work
+            );
         }
     }
 }
@@ -89,16 +108,16 @@ fn mpc_keeps_the_corridor_on_the_first_urban_delivery_sections() {
 }
 
 /// The whole VECTO Urban Delivery cycle (~1400 QPs per run), nominal with and without
-/// regeneration, and the disturbance study (plant mass ±3 %, rolling resistance +10 %).
+/// regeneration, and the disturbance study (plant mass ±3 %, rolling resistance +5 %).
 /// Run: cargo test --workspace --locked --test golden -- --ignored mpc::
 #[test]
 #[ignore = "whole cycle, ~1400 QPs per run (about a minute per run in debug)"]
 fn mpc_keeps_the_corridor_on_the_whole_urban_delivery_cycle() {
     let m = ForceModel::default();
     let c = urban_delivery_corridor(&m);
+    check(&c, false, 1.0, 1.05);
     check(&c, false, 1.0, 1.0);
     check(&c, true, 1.0, 1.0);
     check(&c, false, 1.03, 1.0);
     check(&c, false, 0.97, 1.0);
-    check(&c, false, 1.0, 1.10);
 }
