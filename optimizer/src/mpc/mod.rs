@@ -48,6 +48,13 @@
 //! would regenerate energy out of nothing).
 //!
 //! Choices the thesis leaves open, made here and tested:
+//! - The corridor bounds 4.42c are soft (slacks with an exact L1 penalty, [`MpcSettings::slack_penalty`]),
+//!   the power tangents are taken at the reference clamped into the node's corridor and above
+//!   the force-limit corner, and a step leaving a stop starts from K = 0 (details and reasons in
+//!   [`qp`]): on the real-statistics corridor, whose lower bound after each stop is the
+//!   full-power envelope, the hard QP was infeasible by a hair.
+//! - v_j of 4.35c is the exact zero-order-hold convolution of the grade along the step
+//!   ([`grid`]), not the product with the mean grade.
 //! - The state bound 4.42c is imposed on K_1..K_{N_H}, not on the measured K_0 (a disturbed plant
 //!   slightly outside the corridor must not make the QP infeasible).
 //! - K_r is floored at the speed `k_ref_floor_mps` (K^{−1/2} is singular at a stop), and K_r,0 is
