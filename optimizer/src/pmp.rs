@@ -677,6 +677,12 @@ impl Section<'_> {
     }
 }
 
+macro_rules! trace {
+    ($($t:tt)*) => {
+        if cfg!(test) && std::env::var("PMP_TRACE").is_ok() { eprintln!($($t)*); }
+    };
+}
+
 /// Builder of one section's trajectory.
 struct Built {
     k: Vec<f64>,
@@ -729,6 +735,7 @@ fn solve_section(sec: &Section) -> Built {
         }
         let on_path = (b.k[w] - sec.path.k_path[w]).abs() <= 1e-6 * sec.path.k_hi[w].max(1.0);
         let cls = sec.path.class[w];
+        trace!("at s {} k {} path {} on_path {on_path} cls {cls:?} exit_lo {}", sec.s(w), b.k[w], sec.path.k_path[w], sec.s(exit_lo));
         if !on_path || cls == PathClass::NeedsMorePower {
             // full-power link from (w, K) until the path is reached at an anchor
             let run = sec.run(w, 0.0, b.k[w], 2.0, true);
@@ -740,8 +747,14 @@ fn solve_section(sec: &Section) -> Built {
             fill_run(&mut b, &run, true);
             match run.event {
                 Event::UpperFree => {
+                    let entry = run.ev_w + 1;
                     w = enter_upper(sec, &mut b, &run);
-                    exit_lo = w;
+                    // full power that reaches K_u and holds it keeps one ψ ≥ 1 stretch: a later
+                    // coast may leave it anywhere, also on the full-power curve (a short section
+                    // where K_u is never worth reaching); a braking arc on K_u starts a new one
+                    if b.regime[entry.min(w)..w].iter().any(|r| matches!(r, Regime::PartialBraking | Regime::PartialRegen)) {
+                        exit_lo = w;
+                    }
                 }
                 Event::PsiOne => {
                     let we = run.ev_w + 1;
@@ -766,7 +779,8 @@ fn solve_section(sec: &Section) -> Built {
                             if res.abs() > 1e-3 {
                                 note(&mut b, SectionStatus::Approximate { at_s_m: sec.s(wexit), residual: res });
                             }
-                            w = enter_upper(sec, &mut b, &run2);
+                            // the coast may end on the path (ψ = 1) or on K_u
+                            w = finish_link(sec, &mut b, &run2);
                             exit_lo = w;
                             continue;
                         }
@@ -819,9 +833,10 @@ fn solve_section(sec: &Section) -> Built {
                             b.psi[x] = 1.0;
                             b.regime[x - 1] = Regime::PartialPower;
                         }
-                        // the next iteration starts the full-power link from here
+                        // the next iteration starts the full-power link from here; the ψ ≥ 1
+                        // stretch goes on (exits stay possible from exit_lo)
                         w = j;
-                        exit_lo = j;
+                        exit_lo = exit_lo.min(w);
                     }
                     _ => {
                         // coasting link leaving this ψ = 1 stretch (exits from exit_lo..=j)
@@ -956,6 +971,33 @@ fn backfill_full_power_psi(sec: &Section, b: &mut Built) {
 /// Bisection on the exit point s₁ ∈ [s(lo), s(hi)] of a coasting link leaving a ψ = 1 stretch
 /// whose K is `b.k` (partial power or full power). Returns (exit offset, run, residual).
 fn link_coast(sec: &Section, b: &Built, lo: usize, hi: usize) -> Option<(usize, LinkRun, f64)> {
+    let mut r = link_coast_inner(sec, b, lo, hi);
+    // A coast that closes only at a zero-length rejoin (ψ = 1 at once: the unstable balance at
+    // K_s) or does not close at all, from a point on the lower bound: leaving K_l, ψ may jump
+    // down (4.32 with h_K = +1 for the lower bound), so shoot on ψ(s⁺) ∈ (0, 1) there — at the
+    // end of the stretch (where holding K_l starts to need braking) or at the exit found.
+    let degenerate = |w: usize, run: &LinkRun, res: f64| res.abs() > 1e-3 || (run.event == Event::PsiOne && run.ev_s - sec.s(w) < 0.5 * (sec.s((w + 1).min(sec.n() - 1)) - sec.s(w)).max(1e-9) + 1e-6);
+    if r.as_ref().is_some_and(|(w, run, res)| degenerate(*w, run, *res)) {
+        let w_found = r.as_ref().map(|x| x.0).unwrap_or(hi);
+        for w in [hi, w_found] {
+            let kl = sec.path.k_lo[w];
+            if !b.k[w].is_nan() && (b.k[w] - kl).abs() <= 1e-6 * sec.path.k_hi[w].max(1.0) + LOWER_TOL * kl && kl > 0.0 {
+                if let Some((run, res)) = shoot_psi(sec, w, b.k[w], 1e-9, 1.0 - 1e-9) {
+                    if res.abs() <= 1e-3 && !degenerate(w, &run, res) {
+                        r = Some((w, run, res));
+                        break;
+                    }
+                }
+            }
+        }
+    }
+    if let Some((w, run, res)) = &r {
+        trace!("link_coast [{}, {}] -> exit {} ev {:?} at {} k {} psi {} res {res}", sec.s(lo), sec.s(hi), sec.s(*w), run.event, run.ev_s, run.ev_k, run.ev_psi);
+    }
+    r
+}
+
+fn link_coast_inner(sec: &Section, b: &Built, lo: usize, hi: usize) -> Option<(usize, LinkRun, f64)> {
     let eval = |x: f64| -> (usize, LinkRun, f64) {
         // exit position x in [lo, hi] as a continuous offset; K on the stretch by interpolation
         let w = (x.floor() as usize).min(hi);
@@ -1000,6 +1042,37 @@ fn link_coast(sec: &Section, b: &Built, lo: usize, hi: usize) -> Option<(usize, 
     if last_a.1.event == Event::Lower {
         if let Some(chain) = touch_lower(sec, &last_a.1) {
             return Some((last_a.0, chain.0, chain.1));
+        }
+    }
+    Some(best)
+}
+
+/// Shooting on ψ(s⁺) ∈ (lo, hi) of a link starting at grid offset w with K = k0 (after a jump of
+/// ψ where the link leaves a bound); `None` without a sign change of the residual.
+fn shoot_psi(sec: &Section, w: usize, k0: f64, lo: f64, hi: f64) -> Option<(LinkRun, f64)> {
+    let eval = |p: f64| {
+        let run = sec.run(w, 0.0, k0, p, false);
+        let r = sec.residual(&run);
+        (run, r)
+    };
+    let (mut a, mut z) = (lo, hi);
+    let (_, ra) = eval(a);
+    let (run_z, rz) = eval(z);
+    if !(ra < 0.0 && rz > 0.0) {
+        return None;
+    }
+    let mut best = (run_z, rz);
+    for _ in 0..60 {
+        let m = 0.5 * (a + z);
+        let (run, r) = eval(m);
+        if r > 0.0 {
+            z = m;
+            best = (run, r);
+        } else {
+            a = m;
+        }
+        if z - a < 1e-13 {
+            break;
         }
     }
     Some(best)
@@ -1070,6 +1143,7 @@ fn finish_link(sec: &Section, b: &mut Built, run: &LinkRun) -> usize {
 /// continue on the path or leave the bound with a jump of ψ.
 fn enter_upper(sec: &Section, b: &mut Built, run: &LinkRun) -> usize {
     let n = sec.n();
+    trace!("enter_upper at s {} ev {:?} k {} khi {} psi {}", run.ev_s, run.event, run.ev_k, sec.path.k_hi[(run.ev_w + 1).min(n - 1)], run.ev_psi);
     let mut w = (run.ev_w + 1).min(n - 1);
     // the interval of the entry: the regime the link arrives in (ψ → label from above)
     b.regime[run.ev_w] = regime_of_psi(sec.force, sec.regen, run.ev_psi.max(0.0) + 1e-6);
@@ -1516,5 +1590,107 @@ pub(crate) mod tests {
         let mut bad = c.clone();
         bad.s_m[3] = bad.s_m[2];
         assert!(solve(&bad, &f, &PmpSettings::new(Beta::Constant(1e5), false)).is_err());
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod urban {
+    //! The real VECTO Urban Delivery corridor without polars: the sample statistics as committed
+    //! in the stats golden case (`tests/cases/hd-time/expected/deceleration_stats.csv`).
+    use crate::corridor::{Corridor, CorridorSettings, build_corridor};
+    use crate::cycle::ReferenceCycle;
+    use crate::force::ForceModel;
+    use crate::stats::{DecelBin, DecelTable};
+
+    pub(crate) fn urban_corridor(dv: f64, ns: f64) -> (Corridor, ForceModel) {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+        let text = std::fs::read_to_string(root.join("tests/cases/hd-time/expected/deceleration_stats.csv")).unwrap();
+        let bins = text
+            .lines()
+            .skip(1)
+            .filter(|l| !l.is_empty())
+            .map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                DecelBin { bin1: f[0].parse().unwrap(), bin2: f[1].parse().unwrap(), count: f[6].parse().unwrap(), dmu_mps2: f[7].parse().unwrap(), sigma_mps2: f[8].parse().unwrap_or(f64::NAN) }
+            })
+            .collect();
+        let table = DecelTable { bin_width_kmh: 5.0, top_kmh: 90.0, bins };
+        let force = crate::vehicle::Vehicle::load("thesis-ch4").unwrap().force;
+        let cycle = ReferenceCycle::from_vdri_file(&root.join("sample-data/cycles/vecto/UrbanDelivery.vdri")).unwrap();
+        let c = build_corridor(&cycle, &table, &force, &CorridorSettings::chapter4(dv, ns).unwrap()).unwrap().corridor;
+        (c, force)
+    }
+
+    /// Points of sections `first..=last` with the stop the first one leaves from.
+    pub(crate) fn slice(c: &Corridor, first: u32, last: u32) -> Corridor {
+        let idx: Vec<usize> = (0..c.len()).filter(|&i| c.section[i] >= first && c.section[i] <= last || (i + 1 < c.len() && c.section[i + 1] == first && c.section[i] + 1 == first)).collect();
+        let pick = |v: &Vec<f64>| idx.iter().map(|&i| v[i]).collect::<Vec<f64>>();
+        Corridor {
+            s_m: pick(&c.s_m),
+            v_ref_mps: pick(&c.v_ref_mps),
+            v_lo_mps: pick(&c.v_lo_mps),
+            v_hi_mps: pick(&c.v_hi_mps),
+            grade: pick(&c.grade),
+            alt_m: pick(&c.alt_m),
+            section: idx.iter().map(|&i| c.section[i].max(first)).collect(),
+        }
+    }
+
+    #[test]
+    #[ignore = "debug harness"]
+    fn debug_sections() {
+        use crate::energy_dp::{self, EnergyDpSettings};
+        use crate::pmp::{self, Beta, PmpSettings};
+        let dv: f64 = std::env::var("DV").ok().and_then(|x| x.parse().ok()).unwrap_or(4.0);
+        let ns: f64 = std::env::var("NS").ok().and_then(|x| x.parse().ok()).unwrap_or(1.0);
+        let vs: f64 = std::env::var("VS").ok().and_then(|x| x.parse().ok()).unwrap_or(35.0);
+        let regen = std::env::var("REGEN").is_ok();
+        let (c, force) = urban_corridor(dv, ns);
+        let c = match (std::env::var("FIRST").ok().and_then(|x| x.parse().ok()), std::env::var("LAST").ok().and_then(|x| x.parse().ok())) {
+            (Some(a), Some(b)) => slice(&c, a, b),
+            _ => c,
+        };
+        let beta = if std::env::var("BENCH").is_ok() { Beta::from_reference(&c, &force) } else { Beta::Constant(force.beta_for_speed(vs / 3.6)) };
+        let t0 = std::time::Instant::now();
+        let p = pmp::solve(&c, &force, &PmpSettings::new(beta.clone(), regen)).unwrap();
+        let tp = t0.elapsed().as_secs_f64();
+        let cache = format!("/tmp/pmp-dpcache-{dv}-{ns}-{vs}-{regen}-{}-{:?}-{:?}-{}.txt", std::env::var("BENCH").is_ok(), std::env::var("FIRST").ok(), std::env::var("LAST").ok(), std::env::var("DPDV").unwrap_or_default());
+        let dpdv: f64 = std::env::var("DPDV").ok().and_then(|x| x.parse().ok()).unwrap_or(0.01);
+        let d = match std::fs::read_to_string(&cache) {
+            Ok(text) => {
+                let k: Vec<f64> = text.lines().map(|l| l.parse().unwrap()).collect();
+                let mut secs = Vec::new();
+                for (id, i0, i1) in pmp::sections(&c) {
+                    if i1 > i0 {
+                        let (totals, _) = pmp::evaluate(&c, i0..i1 + 1, &k[i0..=i1], &force, &beta, regen);
+                        secs.push(pmp::SectionResult { section: id, s_start_m: c.s_m[i0], s_end_m: c.s_m[i1], status: pmp::SectionStatus::Solved, links: 0, totals });
+                    }
+                }
+                let n = c.len();
+                pmp::assemble(&c, &force, &beta, regen, k, vec![f64::NAN; n], vec![pmp::Regime::Coasting; n], secs, 0.0)
+            }
+            Err(_) => {
+                let d = energy_dp::solve(&c, &force, &EnergyDpSettings { dv_mps: dpdv, ..EnergyDpSettings::new(beta.clone(), regen) }).unwrap();
+                std::fs::write(&cache, d.k_j.iter().map(|x| format!("{x:e}\n")).collect::<String>()).unwrap();
+                d
+            }
+        };
+        let td = t0.elapsed().as_secs_f64() - tp;
+        for (a, b) in p.sections.iter().zip(&d.sections) {
+            let de = 100.0 * (a.totals.energy_net_j - b.totals.energy_net_j) / b.totals.energy_net_j;
+            let dt = 100.0 * (a.totals.trip_time_s - b.totals.trip_time_s) / b.totals.trip_time_s;
+            let dc = 100.0 * (a.totals.cost_j - b.totals.cost_j) / b.totals.cost_j;
+            println!("sec {:3} [{:7.0},{:7.0}] exc {:.0} {:?} links {} dE {de:+.3} % dT {dt:+.3} % dCost {dc:+.4} %", a.section, a.s_start_m, a.s_end_m, a.totals.max_traction_excess_n, a.status, a.links);
+        }
+        let de = 100.0 * (p.totals.energy_net_j - d.totals.energy_net_j) / d.totals.energy_net_j;
+        let dt = 100.0 * (p.totals.trip_time_s - d.totals.trip_time_s) / d.totals.trip_time_s;
+        println!("TOTAL {:?} E {:.4} vs {:.4} MJ dE {de:+.3} % T {:.1} vs {:.1} dT {dt:+.3} % times {tp:.2} s / {td:.2} s", p.status, p.totals.energy_net_j / 1e6, d.totals.energy_net_j / 1e6, p.totals.trip_time_s, d.totals.trip_time_s);
+        if let Ok(dump) = std::env::var("DUMP") {
+            let mut out = String::from("s,vlo,vhi,vref,grade,sec,kp,kd,psi,regp,regd\n");
+            for i in 0..c.len() {
+                out += &format!("{},{},{},{},{},{},{},{},{},{},{}\n", c.s_m[i], c.v_lo_mps[i], c.v_hi_mps[i], c.v_ref_mps[i], c.grade[i], c.section[i], p.k_j[i], d.k_j[i], p.psi[i], p.regime[i].name(), d.regime[i].name());
+            }
+            std::fs::write(dump, out).unwrap();
+        }
     }
 }
