@@ -758,6 +758,29 @@ fn solve_section(sec: &Section) -> Built {
                 }
                 Event::PsiOne => {
                     let we = run.ev_w + 1;
+                    let len = sec.s(we.min(n - 1)) - sec.s(run.ev_w);
+                    let frac = if len > 0.0 { ((run.ev_s - sec.s(run.ev_w)) / len).clamp(0.0, 1.0) } else { 0.0 };
+                    let overshoot = run.ev_k - sec.k_path_at(run.ev_w, frac);
+                    if overshoot > 1e-6 * sec.path.k_hi[run.ev_w].max(1.0) + 1.0 {
+                        // full power passed above the path where holding it needs braking (a
+                        // downhill after a rise of the bounds) and meets an anchor only from
+                        // above: switch to coasting earlier on this full-power curve instead
+                        // of snapping K down (bisection on the switch point)
+                        if let Some((wexit, run2, res)) = link_coast(sec, &b, exit_lo.min(run.ev_w), run.ev_w) {
+                            if res.abs() <= 1e-3 {
+                                for x in wexit + 1..=run.ev_w {
+                                    b.k[x] = f64::NAN;
+                                }
+                                fill_run(&mut b, &run2, false);
+                                b.regime[wexit] = Regime::Coasting;
+                                b.links += 1;
+                                w = finish_link(sec, &mut b, &run2);
+                                exit_lo = w;
+                                continue;
+                            }
+                        }
+                        note(&mut b, SectionStatus::Approximate { at_s_m: run.ev_s, residual: overshoot / sec.path.k_hi[run.ev_w].max(1.0) });
+                    }
                     if we < n {
                         b.k[we] = sec.path.k_path[we];
                         b.regime[run.ev_w] = Regime::FullPower;
@@ -1011,6 +1034,12 @@ fn link_coast_inner(sec: &Section, b: &Built, lo: usize, hi: usize) -> Option<(u
         return None;
     }
     let (mut a, mut z) = (lo as f64, hi as f64);
+    if std::env::var("PMP_TRACE2").is_ok() {
+        for x in lo..=hi {
+            let (_, r, res) = eval(x as f64);
+            trace!("   exit {} k {} -> {:?} at {} k {} psi {} res {res}", sec.s(x), b.k[x], r.event, r.ev_s, r.ev_k, r.ev_psi);
+        }
+    }
     let (wa, runa, ra) = eval(a);
     if ra >= 0.0 {
         return Some((wa, runa, ra));
@@ -1035,6 +1064,17 @@ fn link_coast_inner(sec: &Section, b: &Built, lo: usize, hi: usize) -> Option<(u
     }
     if best.2.abs() <= 1e-3 {
         return Some(best);
+    }
+    // The coast touches K_u at a corner where the bound stops needing braking (it rises or
+    // flattens out right after): a touch point, where ψ may jump up (4.32 with h_K = −1 for the
+    // upper bound), so arriving with ψ above the braking label closes the link.
+    if let Event::Upper { label } = best.1.event {
+        let wn = (best.1.ev_w + 1).min(sec.n() - 1);
+        if best.1.ev_psi > label && sec.s(wn) - best.1.ev_s <= 0.05 && sec.path.f_req_upper.get(wn).is_none_or(|f| *f >= 0.0) && last_a.1.event == Event::Lower {
+            let (w, mut run, _) = best;
+            run.event = Event::UpperFree;
+            return Some((w, run, 0.0));
+        }
     }
     // No continuous root: the early side falls onto K_l, the late side arrives with ψ too high.
     // The extremal grazes the lower bound and ψ jumps down there (4.32 with h_K = +1 for the
