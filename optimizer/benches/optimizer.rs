@@ -5,6 +5,7 @@ use criterion::{criterion_group, criterion_main};
 
 mod dp;
 mod mpc;
+mod pmp;
 
-criterion_group!(benches, dp::bench, mpc::bench);
+criterion_group!(benches, dp::bench, mpc::bench, pmp::bench);
 criterion_main!(benches);

@@ -49,6 +49,16 @@
 //!   the path.
 //! * **Short sections** whose full-power start never reaches a ψ = 1 anchor are solved by
 //!   shooting on the switch point from full power to coasting (equivalently on ψ(0)).
+//! * **Exits on the full-power arc.** A stretch with ψ ≥ 1 runs from where full power starts
+//!   (a stop, the foot of a climb) through the anchor it reaches; a coast may leave it anywhere,
+//!   also before the anchor is reached (a 24 m crawl section where K_u is not worth reaching),
+//!   and where full power would pass above the path on a downhill it switches to coasting
+//!   earlier instead (K is never snapped down: that would be hidden braking).
+//! * **Leaving the lower bound**, ψ may jump down (4.32, h_K = +1): where a coast from K_l only
+//!   closes at once (ψ = 1 at the unstable balance K_s) or not at all, ψ(s⁺) ∈ (0, 1) is shot.
+//! * **Corner touch of K_u.** A coast that meets K_u exactly where the bound stops needing
+//!   braking (it rises right after) touches it; ψ may jump up there (4.32, h_K = −1), so
+//!   arriving with ψ above the braking label closes the link.
 //!
 //! On anchors ψ carries the value of the regime (1, γ_r or 0); on the constraint ψ jumps from
 //! the braking label up to 1 where braking on K_u ends (a positive jump on the upper bound).
@@ -60,7 +70,13 @@
 //! * A climb the truck cannot hold at K_s is taken with full power from the last admissible point
 //!   (no run-up before it); exact when the path lies on K_u, slightly suboptimal otherwise.
 //! * A link whose residual has no sign change is taken at the best end of its bracket and the
-//!   section is reported as [`SectionStatus::Approximate`] with the residual.
+//!   section is reported as [`SectionStatus::Approximate`] with the residual. This is the
+//!   documented fallback: the K(s) of such a link is still a feasible, continuous trajectory
+//!   (no jumps of K); what is not closed is the ψ bookkeeping (typically a coast that reaches a
+//!   braking arc on K_u with ψ above the label where the exit cannot move earlier because the
+//!   full-power lower bound forbids it). On the whole Urban Delivery cycle 12 of 26 sections are
+//!   `solved`, and the approximate ones agree with [`crate::energy_dp`] section by section in
+//!   cost to 0.03 % (README, "Energy-optimal speed by PMP").
 //!
 //! Totals are computed from the K(s) samples on the corridor grid by [`evaluate`]: per interval
 //! the mean control u = ΔK/Δs − F_env(K̄), split into traction, regeneration and friction braking,
@@ -722,7 +738,9 @@ fn solve_section(sec: &Section) -> Built {
     let fill_run = |b: &mut Built, run: &LinkRun, full: bool| {
         for &(ww, k, p) in &run.samples {
             b.k[ww] = k;
-            b.psi[ww] = p;
+            // full-power links integrate K only: ψ there comes from the backward integration
+            // (or is 1 at a switch to coasting)
+            b.psi[ww] = if full { f64::NAN } else { p };
             b.regime[ww - 1] = if full { Regime::FullPower } else { regime_of_psi(force, regen, p) };
         }
     };
@@ -1034,7 +1052,7 @@ fn link_coast_inner(sec: &Section, b: &Built, lo: usize, hi: usize) -> Option<(u
         return None;
     }
     let (mut a, mut z) = (lo as f64, hi as f64);
-    if std::env::var("PMP_TRACE2").is_ok() {
+    if cfg!(test) && std::env::var("PMP_TRACE2").is_ok() {
         for x in lo..=hi {
             let (_, r, res) = eval(x as f64);
             trace!("   exit {} k {} -> {:?} at {} k {} psi {} res {res}", sec.s(x), b.k[x], r.event, r.ev_s, r.ev_k, r.ev_psi);
@@ -1223,18 +1241,18 @@ fn leave_upper(sec: &Section, b: &mut Built, w: usize) -> usize {
     let (mut a, mut z) = (label + 1e-9, 1.0 - 1e-9);
     let (run_a, ra) = eval(a);
     let (run_z, rz) = eval(z);
-    let (run, res) = if ra >= 0.0 {
-        (run_a, ra)
+    let (run, res, p0) = if ra >= 0.0 {
+        (run_a, ra, a)
     } else if rz <= 0.0 {
-        (run_z, rz)
+        (run_z, rz, z)
     } else {
-        let mut best = (run_z, rz);
+        let mut best = (run_z, rz, z);
         for _ in 0..60 {
             let m = 0.5 * (a + z);
             let (runm, rm) = eval(m);
             if rm > 0.0 {
                 z = m;
-                best = (runm, rm);
+                best = (runm, rm, m);
             } else {
                 a = m;
             }
@@ -1248,6 +1266,8 @@ fn leave_upper(sec: &Section, b: &mut Built, w: usize) -> usize {
     if res.abs() > 1e-3 {
         note(b, SectionStatus::Approximate { at_s_m: sec.s(w), residual: res });
     }
+    // ψ(s⁺) after the positive jump at the exit from K_u
+    b.psi[w] = p0;
     b.regime[w] = regime_of_psi(sec.force, sec.regen, run.samples.first().map_or(run.ev_psi, |x| x.2));
     for &(ww, k, p) in &run.samples {
         b.k[ww] = k;
@@ -1674,6 +1694,38 @@ pub(crate) mod urban {
             alt_m: pick(&c.alt_m),
             section: idx.iter().map(|&i| c.section[i].max(first)).collect(),
         }
+    }
+
+    /// Real Urban Delivery sections 10–13 of the (4 km/h, 1) corridor at v_s = 35 km/h: a climb
+    /// from a stop, a rise of the bounds on a downhill (full power would overshoot the path), a
+    /// coast touching K_u at a corner and a 24 m crawl section that must not reach K_u. PMP and
+    /// the direct reference agree section by section in cost (PMP's cost may sit below the DP's
+    /// by its speed quantisation) and over the slice in energy (0.5 %) and trip time (0.2 %).
+    #[test]
+    fn pmp_matches_energy_dp_on_urban_delivery_sections_10_to_13() {
+        use crate::energy_dp::{self, EnergyDpSettings};
+        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
+        let (c, force) = urban_corridor(4.0, 1.0);
+        let part = slice(&c, 10, 13);
+        let beta = Beta::Constant(force.beta_for_speed(35.0 / 3.6));
+        let p = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), false)).unwrap();
+        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, false)).unwrap();
+        for (a, b) in p.sections.iter().zip(&d.sections) {
+            let dc = (a.totals.cost_j - b.totals.cost_j) / b.totals.cost_j;
+            assert!(dc < 1e-3, "section {}: PMP cost {:+.4} % above the DP's ({:?})", a.section, 100.0 * dc, a.status);
+            assert!(a.totals.max_traction_excess_n < 1.0, "section {}: K jumps (traction excess {} N)", a.section, a.totals.max_traction_excess_n);
+        }
+        // section 10 closes every link (overshoot → earlier coast, corner touch of K_u), and the
+        // necessary conditions hold along it: ψ = 1 on partial power, jumps only on a bound with
+        // the sign of 4.32
+        assert_eq!(p.sections[0].status, SectionStatus::Solved, "{:?}", p.sections[0]);
+        let ten = slice(&part, 10, 10);
+        let p10 = pmp::solve(&ten, &force, &PmpSettings::new(Beta::Constant(force.beta_for_speed(35.0 / 3.6)), false)).unwrap();
+        crate::pmp::tests::check_necessary_conditions(&ten, &force, &p10, false);
+        let de = (p.totals.energy_net_j - d.totals.energy_net_j) / d.totals.energy_net_j;
+        let dt = (p.totals.trip_time_s - d.totals.trip_time_s) / d.totals.trip_time_s;
+        assert!(de.abs() < 0.005, "energy {:+.3} %", 100.0 * de);
+        assert!(dt.abs() < 0.002, "trip time {:+.3} %", 100.0 * dt);
     }
 
     #[test]

@@ -42,14 +42,10 @@ fn agree(c: &Corridor, force: &ForceModel, beta: Beta, regen: bool) -> (f64, f64
     (de, dt, format!("{:?} pmp {:?} dp {:?}", p.status, p.totals, d.totals))
 }
 
-/// KNOWN FAILURE (found when this branch was first compiled, not yet fixed): on Urban Delivery
-/// sections 1–3 of the (4 km/h, 1) corridor at v_s = 35 km/h the PMP returns status
-/// `Approximate` (linking not converged on 3 sections, first at s = 1557 m) and its net energy
-/// is 0.95 % above the DP's (more braking loss), outside the issue's 0.5 %. Kept as the
-/// acceptance test of issue 5; run with
-/// `cargo test -p corridor-tests --test golden pmp::pmp_matches -- --ignored`.
+/// Urban Delivery sections 1–3 of the (4 km/h, 1) corridor at v_s = 35 and 45 km/h: PMP and the
+/// direct reference agree within the issue's 0.5 % energy and 0.2 % trip time (this was a known
+/// failure at +0.95 % before the linking fixes of issue 5).
 #[test]
-#[ignore = "known failure: PMP 0.95 % above DP on real Urban Delivery sections (status Approximate)"]
 fn pmp_matches_the_direct_reference_on_urban_delivery_sections() {
     let (c, force) = urban_corridor(4.0, 1.0);
     // sections 1–3: short urban sections with climbs and descents
