@@ -666,8 +666,10 @@ impl Section<'_> {
                         ev_psi: psi + (pn - psi) * x,
                     };
                 }
-                // within the tolerance, ride the lower bound
-                k = if forced_full_power { kn.max(klb) } else { kn };
+                // within the tolerance, ride the lower bound where it rises (there it is the
+                // builder's own full-power curve); a flat or falling K_l that full power cannot
+                // hold (a climb) is not clamped, so the shortfall builds up to a Lower event
+                k = if forced_full_power && klb > kla { kn.max(klb) } else { kn };
                 psi = pn;
                 first = false;
             }
@@ -832,7 +834,16 @@ fn solve_section(sec: &Section) -> Built {
                     }
                 }
                 Event::Lower => {
-                    note(&mut b, SectionStatus::Infeasible { at_s_m: run.ev_s });
+                    // full power falls below K_l: a climb the truck cannot take at K_l without a
+                    // run-up (not linked, module docs); K is put on K_l there (its traction
+                    // excess shows in the totals) and the section is approximate, not solved
+                    // (a rising K_l that full power cannot follow is infeasible outright)
+                    let we = (run.ev_w + 1).min(n - 1);
+                    if sec.path.k_lo[we] > sec.path.k_lo[run.ev_w] {
+                        note(&mut b, SectionStatus::Infeasible { at_s_m: run.ev_s });
+                    } else {
+                        note(&mut b, SectionStatus::Approximate { at_s_m: run.ev_s, residual: -1.0 });
+                    }
                     let we = run.ev_w + 1;
                     for x in w + 1..=we.min(n - 1) {
                         if b.k[x].is_nan() {
@@ -1773,6 +1784,12 @@ pub(crate) mod urban {
             let dt = 100.0 * (a.totals.trip_time_s - b.totals.trip_time_s) / b.totals.trip_time_s;
             let dc = 100.0 * (a.totals.cost_j - b.totals.cost_j) / b.totals.cost_j;
             println!("sec {:3} [{:7.0},{:7.0}] exc {:.0} {:?} links {} dE {de:+.3} % dT {dt:+.3} % dCost {dc:+.4} %", a.section, a.s_start_m, a.s_end_m, a.totals.max_traction_excess_n, a.status, a.links);
+        }
+        for i in 0..c.len() - 1 {
+            let kbar = 0.5 * (p.k_j[i] + p.k_j[i + 1]);
+            if p.f_t_n[i] > force.max_tractive_force(kbar) + 1.0 {
+                println!("excess at {} : {} > {} ({:?}) v {} -> {}", c.s_m[i], p.f_t_n[i], force.max_tractive_force(kbar), p.regime[i], p.v_mps[i], p.v_mps[i + 1]);
+            }
         }
         let de = 100.0 * (p.totals.energy_net_j - d.totals.energy_net_j) / d.totals.energy_net_j;
         let dt = 100.0 * (p.totals.trip_time_s - d.totals.trip_time_s) / d.totals.trip_time_s;
