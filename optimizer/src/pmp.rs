@@ -1739,6 +1739,9 @@ pub(crate) mod urban {
         assert!(dt.abs() < 0.002, "trip time {:+.3} %", 100.0 * dt);
     }
 
+    /// Debug harness: PMP against the DP per section on Urban Delivery (env DV, NS, VS km/h,
+    /// REGEN, BENCH, FIRST/LAST sections, DPDV, DUMP=file.csv, PMP_TRACE):
+    /// `cargo test -p corridor-optimizer --lib urban::debug_sections -- --ignored --nocapture`.
     #[test]
     #[ignore = "debug harness"]
     fn debug_sections() {
@@ -1759,7 +1762,9 @@ pub(crate) mod urban {
         let tp = t0.elapsed().as_secs_f64();
         let cache = format!("/tmp/pmp-dpcache-{dv}-{ns}-{vs}-{regen}-{}-{:?}-{:?}-{}.txt", std::env::var("BENCH").is_ok(), std::env::var("FIRST").ok(), std::env::var("LAST").ok(), std::env::var("DPDV").unwrap_or_default());
         let dpdv: f64 = std::env::var("DPDV").ok().and_then(|x| x.parse().ok()).unwrap_or(0.01);
-        let d = match std::fs::read_to_string(&cache) {
+        // DPCACHE=1 keeps the DP's K(s) in /tmp between runs of this harness
+        let use_cache = std::env::var("DPCACHE").is_ok();
+        let d = match std::fs::read_to_string(&cache).ok().filter(|_| use_cache).ok_or(()) {
             Ok(text) => {
                 let k: Vec<f64> = text.lines().map(|l| l.parse().unwrap()).collect();
                 let mut secs = Vec::new();
@@ -1774,7 +1779,9 @@ pub(crate) mod urban {
             }
             Err(_) => {
                 let d = energy_dp::solve(&c, &force, &EnergyDpSettings { dv_mps: dpdv, ..EnergyDpSettings::new(beta.clone(), regen) }).unwrap();
-                std::fs::write(&cache, d.k_j.iter().map(|x| format!("{x:e}\n")).collect::<String>()).unwrap();
+                if use_cache {
+                    std::fs::write(&cache, d.k_j.iter().map(|x| format!("{x:e}\n")).collect::<String>()).unwrap();
+                }
                 d
             }
         };
