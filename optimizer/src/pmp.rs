@@ -49,6 +49,16 @@
 //!   the path.
 //! * **Short sections** whose full-power start never reaches a ψ = 1 anchor are solved by
 //!   shooting on the switch point from full power to coasting (equivalently on ψ(0)).
+//! * **Exits on the full-power arc.** A stretch with ψ ≥ 1 runs from where full power starts
+//!   (a stop, the foot of a climb) through the anchor it reaches; a coast may leave it anywhere,
+//!   also before the anchor is reached (a 24 m crawl section where K_u is not worth reaching),
+//!   and where full power would pass above the path on a downhill it switches to coasting
+//!   earlier instead (K is never snapped down: that would be hidden braking).
+//! * **Leaving the lower bound**, ψ may jump down (4.32, h_K = +1): where a coast from K_l only
+//!   closes at once (ψ = 1 at the unstable balance K_s) or not at all, ψ(s⁺) ∈ (0, 1) is shot.
+//! * **Corner touch of K_u.** A coast that meets K_u exactly where the bound stops needing
+//!   braking (it rises right after) touches it; ψ may jump up there (4.32, h_K = −1), so
+//!   arriving with ψ above the braking label closes the link.
 //!
 //! On anchors ψ carries the value of the regime (1, γ_r or 0); on the constraint ψ jumps from
 //! the braking label up to 1 where braking on K_u ends (a positive jump on the upper bound).
@@ -60,7 +70,13 @@
 //! * A climb the truck cannot hold at K_s is taken with full power from the last admissible point
 //!   (no run-up before it); exact when the path lies on K_u, slightly suboptimal otherwise.
 //! * A link whose residual has no sign change is taken at the best end of its bracket and the
-//!   section is reported as [`SectionStatus::Approximate`] with the residual.
+//!   section is reported as [`SectionStatus::Approximate`] with the residual. This is the
+//!   documented fallback: the K(s) of such a link is still a feasible, continuous trajectory
+//!   (no jumps of K); what is not closed is the ψ bookkeeping (typically a coast that reaches a
+//!   braking arc on K_u with ψ above the label where the exit cannot move earlier because the
+//!   full-power lower bound forbids it). On the whole Urban Delivery cycle 12 of 26 sections are
+//!   `solved`, and the approximate ones agree with [`crate::energy_dp`] section by section in
+//!   cost to 0.03 % (README, "Energy-optimal speed by PMP").
 //!
 //! Totals are computed from the K(s) samples on the corridor grid by [`evaluate`]: per interval
 //! the mean control u = ΔK/Δs − F_env(K̄), split into traction, regeneration and friction braking,
@@ -650,8 +666,10 @@ impl Section<'_> {
                         ev_psi: psi + (pn - psi) * x,
                     };
                 }
-                // within the tolerance, ride the lower bound
-                k = if forced_full_power { kn.max(klb) } else { kn };
+                // within the tolerance, ride the lower bound where it rises (there it is the
+                // builder's own full-power curve); a flat or falling K_l that full power cannot
+                // hold (a climb) is not clamped, so the shortfall builds up to a Lower event
+                k = if forced_full_power && klb > kla { kn.max(klb) } else { kn };
                 psi = pn;
                 first = false;
             }
@@ -675,6 +693,12 @@ impl Section<'_> {
             Event::End => -1.0,
         }
     }
+}
+
+macro_rules! trace {
+    ($($t:tt)*) => {
+        if cfg!(test) && std::env::var("PMP_TRACE").is_ok() { eprintln!($($t)*); }
+    };
 }
 
 /// Builder of one section's trajectory.
@@ -716,7 +740,9 @@ fn solve_section(sec: &Section) -> Built {
     let fill_run = |b: &mut Built, run: &LinkRun, full: bool| {
         for &(ww, k, p) in &run.samples {
             b.k[ww] = k;
-            b.psi[ww] = p;
+            // full-power links integrate K only: ψ there comes from the backward integration
+            // (or is 1 at a switch to coasting)
+            b.psi[ww] = if full { f64::NAN } else { p };
             b.regime[ww - 1] = if full { Regime::FullPower } else { regime_of_psi(force, regen, p) };
         }
     };
@@ -729,6 +755,7 @@ fn solve_section(sec: &Section) -> Built {
         }
         let on_path = (b.k[w] - sec.path.k_path[w]).abs() <= 1e-6 * sec.path.k_hi[w].max(1.0);
         let cls = sec.path.class[w];
+        trace!("at s {} k {} path {} on_path {on_path} cls {cls:?} exit_lo {}", sec.s(w), b.k[w], sec.path.k_path[w], sec.s(exit_lo));
         if !on_path || cls == PathClass::NeedsMorePower {
             // full-power link from (w, K) until the path is reached at an anchor
             let run = sec.run(w, 0.0, b.k[w], 2.0, true);
@@ -740,11 +767,40 @@ fn solve_section(sec: &Section) -> Built {
             fill_run(&mut b, &run, true);
             match run.event {
                 Event::UpperFree => {
+                    let entry = run.ev_w + 1;
                     w = enter_upper(sec, &mut b, &run);
-                    exit_lo = w;
+                    // full power that reaches K_u and holds it keeps one ψ ≥ 1 stretch: a later
+                    // coast may leave it anywhere, also on the full-power curve (a short section
+                    // where K_u is never worth reaching); a braking arc on K_u starts a new one
+                    if b.regime[entry.min(w)..w].iter().any(|r| matches!(r, Regime::PartialBraking | Regime::PartialRegen)) {
+                        exit_lo = w;
+                    }
                 }
                 Event::PsiOne => {
                     let we = run.ev_w + 1;
+                    let len = sec.s(we.min(n - 1)) - sec.s(run.ev_w);
+                    let frac = if len > 0.0 { ((run.ev_s - sec.s(run.ev_w)) / len).clamp(0.0, 1.0) } else { 0.0 };
+                    let overshoot = run.ev_k - sec.k_path_at(run.ev_w, frac);
+                    if overshoot > 1e-6 * sec.path.k_hi[run.ev_w].max(1.0) + 1.0 {
+                        // full power passed above the path where holding it needs braking (a
+                        // downhill after a rise of the bounds) and meets an anchor only from
+                        // above: switch to coasting earlier on this full-power curve instead
+                        // of snapping K down (bisection on the switch point)
+                        if let Some((wexit, run2, res)) = link_coast(sec, &b, exit_lo.min(run.ev_w), run.ev_w) {
+                            if res.abs() <= 1e-3 {
+                                for x in wexit + 1..=run.ev_w {
+                                    b.k[x] = f64::NAN;
+                                }
+                                fill_run(&mut b, &run2, false);
+                                b.regime[wexit] = Regime::Coasting;
+                                b.links += 1;
+                                w = finish_link(sec, &mut b, &run2);
+                                exit_lo = w;
+                                continue;
+                            }
+                        }
+                        note(&mut b, SectionStatus::Approximate { at_s_m: run.ev_s, residual: overshoot / sec.path.k_hi[run.ev_w].max(1.0) });
+                    }
                     if we < n {
                         b.k[we] = sec.path.k_path[we];
                         b.regime[run.ev_w] = Regime::FullPower;
@@ -766,7 +822,8 @@ fn solve_section(sec: &Section) -> Built {
                             if res.abs() > 1e-3 {
                                 note(&mut b, SectionStatus::Approximate { at_s_m: sec.s(wexit), residual: res });
                             }
-                            w = enter_upper(sec, &mut b, &run2);
+                            // the coast may end on the path (ψ = 1) or on K_u
+                            w = finish_link(sec, &mut b, &run2);
                             exit_lo = w;
                             continue;
                         }
@@ -777,7 +834,16 @@ fn solve_section(sec: &Section) -> Built {
                     }
                 }
                 Event::Lower => {
-                    note(&mut b, SectionStatus::Infeasible { at_s_m: run.ev_s });
+                    // full power falls below K_l: a climb the truck cannot take at K_l without a
+                    // run-up (not linked, module docs); K is put on K_l there (its traction
+                    // excess shows in the totals) and the section is approximate, not solved
+                    // (a rising K_l that full power cannot follow is infeasible outright)
+                    let we = (run.ev_w + 1).min(n - 1);
+                    if sec.path.k_lo[we] > sec.path.k_lo[run.ev_w] {
+                        note(&mut b, SectionStatus::Infeasible { at_s_m: run.ev_s });
+                    } else {
+                        note(&mut b, SectionStatus::Approximate { at_s_m: run.ev_s, residual: -1.0 });
+                    }
                     let we = run.ev_w + 1;
                     for x in w + 1..=we.min(n - 1) {
                         if b.k[x].is_nan() {
@@ -819,9 +885,10 @@ fn solve_section(sec: &Section) -> Built {
                             b.psi[x] = 1.0;
                             b.regime[x - 1] = Regime::PartialPower;
                         }
-                        // the next iteration starts the full-power link from here
+                        // the next iteration starts the full-power link from here; the ψ ≥ 1
+                        // stretch goes on (exits stay possible from exit_lo)
                         w = j;
-                        exit_lo = j;
+                        exit_lo = exit_lo.min(w);
                     }
                     _ => {
                         // coasting link leaving this ψ = 1 stretch (exits from exit_lo..=j)
@@ -956,6 +1023,33 @@ fn backfill_full_power_psi(sec: &Section, b: &mut Built) {
 /// Bisection on the exit point s₁ ∈ [s(lo), s(hi)] of a coasting link leaving a ψ = 1 stretch
 /// whose K is `b.k` (partial power or full power). Returns (exit offset, run, residual).
 fn link_coast(sec: &Section, b: &Built, lo: usize, hi: usize) -> Option<(usize, LinkRun, f64)> {
+    let mut r = link_coast_inner(sec, b, lo, hi);
+    // A coast that closes only at a zero-length rejoin (ψ = 1 at once: the unstable balance at
+    // K_s) or does not close at all, from a point on the lower bound: leaving K_l, ψ may jump
+    // down (4.32 with h_K = +1 for the lower bound), so shoot on ψ(s⁺) ∈ (0, 1) there — at the
+    // end of the stretch (where holding K_l starts to need braking) or at the exit found.
+    let degenerate = |w: usize, run: &LinkRun, res: f64| res.abs() > 1e-3 || (run.event == Event::PsiOne && run.ev_s - sec.s(w) < 0.5 * (sec.s((w + 1).min(sec.n() - 1)) - sec.s(w)).max(1e-9) + 1e-6);
+    if r.as_ref().is_some_and(|(w, run, res)| degenerate(*w, run, *res)) {
+        let w_found = r.as_ref().map(|x| x.0).unwrap_or(hi);
+        for w in [hi, w_found] {
+            let kl = sec.path.k_lo[w];
+            if !b.k[w].is_nan() && (b.k[w] - kl).abs() <= 1e-6 * sec.path.k_hi[w].max(1.0) + LOWER_TOL * kl && kl > 0.0 {
+                if let Some((run, res)) = shoot_psi(sec, w, b.k[w], 1e-9, 1.0 - 1e-9) {
+                    if res.abs() <= 1e-3 && !degenerate(w, &run, res) {
+                        r = Some((w, run, res));
+                        break;
+                    }
+                }
+            }
+        }
+    }
+    if let Some((w, run, res)) = &r {
+        trace!("link_coast [{}, {}] -> exit {} ev {:?} at {} k {} psi {} res {res}", sec.s(lo), sec.s(hi), sec.s(*w), run.event, run.ev_s, run.ev_k, run.ev_psi);
+    }
+    r
+}
+
+fn link_coast_inner(sec: &Section, b: &Built, lo: usize, hi: usize) -> Option<(usize, LinkRun, f64)> {
     let eval = |x: f64| -> (usize, LinkRun, f64) {
         // exit position x in [lo, hi] as a continuous offset; K on the stretch by interpolation
         let w = (x.floor() as usize).min(hi);
@@ -969,6 +1063,12 @@ fn link_coast(sec: &Section, b: &Built, lo: usize, hi: usize) -> Option<(usize, 
         return None;
     }
     let (mut a, mut z) = (lo as f64, hi as f64);
+    if cfg!(test) && std::env::var("PMP_TRACE2").is_ok() {
+        for x in lo..=hi {
+            let (_, r, res) = eval(x as f64);
+            trace!("   exit {} k {} -> {:?} at {} k {} psi {} res {res}", sec.s(x), b.k[x], r.event, r.ev_s, r.ev_k, r.ev_psi);
+        }
+    }
     let (wa, runa, ra) = eval(a);
     if ra >= 0.0 {
         return Some((wa, runa, ra));
@@ -994,12 +1094,54 @@ fn link_coast(sec: &Section, b: &Built, lo: usize, hi: usize) -> Option<(usize, 
     if best.2.abs() <= 1e-3 {
         return Some(best);
     }
+    // The coast touches K_u at a corner where the bound stops needing braking (it rises or
+    // flattens out right after): a touch point, where ψ may jump up (4.32 with h_K = −1 for the
+    // upper bound), so arriving with ψ above the braking label closes the link.
+    if let Event::Upper { label } = best.1.event {
+        let wn = (best.1.ev_w + 1).min(sec.n() - 1);
+        if best.1.ev_psi > label && sec.s(wn) - best.1.ev_s <= 0.05 && sec.path.f_req_upper.get(wn).is_none_or(|f| *f >= 0.0) && last_a.1.event == Event::Lower {
+            let (w, mut run, _) = best;
+            run.event = Event::UpperFree;
+            return Some((w, run, 0.0));
+        }
+    }
     // No continuous root: the early side falls onto K_l, the late side arrives with ψ too high.
     // The extremal grazes the lower bound and ψ jumps down there (4.32 with h_K = +1 for the
     // lower bound): shoot on ψ(s⁺) ∈ (0, ψ(s⁻)) from the touch point.
     if last_a.1.event == Event::Lower {
         if let Some(chain) = touch_lower(sec, &last_a.1) {
             return Some((last_a.0, chain.0, chain.1));
+        }
+    }
+    Some(best)
+}
+
+/// Shooting on ψ(s⁺) ∈ (lo, hi) of a link starting at grid offset w with K = k0 (after a jump of
+/// ψ where the link leaves a bound); `None` without a sign change of the residual.
+fn shoot_psi(sec: &Section, w: usize, k0: f64, lo: f64, hi: f64) -> Option<(LinkRun, f64)> {
+    let eval = |p: f64| {
+        let run = sec.run(w, 0.0, k0, p, false);
+        let r = sec.residual(&run);
+        (run, r)
+    };
+    let (mut a, mut z) = (lo, hi);
+    let (_, ra) = eval(a);
+    let (run_z, rz) = eval(z);
+    if !(ra < 0.0 && rz > 0.0) {
+        return None;
+    }
+    let mut best = (run_z, rz);
+    for _ in 0..60 {
+        let m = 0.5 * (a + z);
+        let (run, r) = eval(m);
+        if r > 0.0 {
+            z = m;
+            best = (run, r);
+        } else {
+            a = m;
+        }
+        if z - a < 1e-13 {
+            break;
         }
     }
     Some(best)
@@ -1070,6 +1212,7 @@ fn finish_link(sec: &Section, b: &mut Built, run: &LinkRun) -> usize {
 /// continue on the path or leave the bound with a jump of ψ.
 fn enter_upper(sec: &Section, b: &mut Built, run: &LinkRun) -> usize {
     let n = sec.n();
+    trace!("enter_upper at s {} ev {:?} k {} khi {} psi {}", run.ev_s, run.event, run.ev_k, sec.path.k_hi[(run.ev_w + 1).min(n - 1)], run.ev_psi);
     let mut w = (run.ev_w + 1).min(n - 1);
     // the interval of the entry: the regime the link arrives in (ψ → label from above)
     b.regime[run.ev_w] = regime_of_psi(sec.force, sec.regen, run.ev_psi.max(0.0) + 1e-6);
@@ -1109,18 +1252,18 @@ fn leave_upper(sec: &Section, b: &mut Built, w: usize) -> usize {
     let (mut a, mut z) = (label + 1e-9, 1.0 - 1e-9);
     let (run_a, ra) = eval(a);
     let (run_z, rz) = eval(z);
-    let (run, res) = if ra >= 0.0 {
-        (run_a, ra)
+    let (run, res, p0) = if ra >= 0.0 {
+        (run_a, ra, a)
     } else if rz <= 0.0 {
-        (run_z, rz)
+        (run_z, rz, z)
     } else {
-        let mut best = (run_z, rz);
+        let mut best = (run_z, rz, z);
         for _ in 0..60 {
             let m = 0.5 * (a + z);
             let (runm, rm) = eval(m);
             if rm > 0.0 {
                 z = m;
-                best = (runm, rm);
+                best = (runm, rm, m);
             } else {
                 a = m;
             }
@@ -1134,6 +1277,8 @@ fn leave_upper(sec: &Section, b: &mut Built, w: usize) -> usize {
     if res.abs() > 1e-3 {
         note(b, SectionStatus::Approximate { at_s_m: sec.s(w), residual: res });
     }
+    // ψ(s⁺) after the positive jump at the exit from K_u
+    b.psi[w] = p0;
     b.regime[w] = regime_of_psi(sec.force, sec.regen, run.samples.first().map_or(run.ev_psi, |x| x.2));
     for &(ww, k, p) in &run.samples {
         b.k[ww] = k;
@@ -1516,5 +1661,152 @@ pub(crate) mod tests {
         let mut bad = c.clone();
         bad.s_m[3] = bad.s_m[2];
         assert!(solve(&bad, &f, &PmpSettings::new(Beta::Constant(1e5), false)).is_err());
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod urban {
+    //! The real VECTO Urban Delivery corridor without polars: the sample statistics as committed
+    //! in the stats golden case (`tests/cases/hd-time/expected/deceleration_stats.csv`).
+    use crate::corridor::{Corridor, CorridorSettings, build_corridor};
+    use crate::cycle::ReferenceCycle;
+    use crate::force::ForceModel;
+    use crate::stats::{DecelBin, DecelTable};
+
+    pub(crate) fn urban_corridor(dv: f64, ns: f64) -> (Corridor, ForceModel) {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+        let text = std::fs::read_to_string(root.join("tests/cases/hd-time/expected/deceleration_stats.csv")).unwrap();
+        let bins = text
+            .lines()
+            .skip(1)
+            .filter(|l| !l.is_empty())
+            .map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                DecelBin { bin1: f[0].parse().unwrap(), bin2: f[1].parse().unwrap(), count: f[6].parse().unwrap(), dmu_mps2: f[7].parse().unwrap(), sigma_mps2: f[8].parse().unwrap_or(f64::NAN) }
+            })
+            .collect();
+        let table = DecelTable { bin_width_kmh: 5.0, top_kmh: 90.0, bins };
+        let force = crate::vehicle::Vehicle::load("thesis-ch4").unwrap().force;
+        let cycle = ReferenceCycle::from_vdri_file(&root.join("sample-data/cycles/vecto/UrbanDelivery.vdri")).unwrap();
+        let c = build_corridor(&cycle, &table, &force, &CorridorSettings::chapter4(dv, ns).unwrap()).unwrap().corridor;
+        (c, force)
+    }
+
+    /// Points of sections `first..=last` with the stop the first one leaves from.
+    pub(crate) fn slice(c: &Corridor, first: u32, last: u32) -> Corridor {
+        let idx: Vec<usize> = (0..c.len()).filter(|&i| c.section[i] >= first && c.section[i] <= last || (i + 1 < c.len() && c.section[i + 1] == first && c.section[i] + 1 == first)).collect();
+        let pick = |v: &Vec<f64>| idx.iter().map(|&i| v[i]).collect::<Vec<f64>>();
+        Corridor {
+            s_m: pick(&c.s_m),
+            v_ref_mps: pick(&c.v_ref_mps),
+            v_lo_mps: pick(&c.v_lo_mps),
+            v_hi_mps: pick(&c.v_hi_mps),
+            grade: pick(&c.grade),
+            alt_m: pick(&c.alt_m),
+            section: idx.iter().map(|&i| c.section[i].max(first)).collect(),
+        }
+    }
+
+    /// Real Urban Delivery sections 10–13 of the (4 km/h, 1) corridor at v_s = 35 km/h: a climb
+    /// from a stop, a rise of the bounds on a downhill (full power would overshoot the path), a
+    /// coast touching K_u at a corner and a 24 m crawl section that must not reach K_u. PMP and
+    /// the direct reference agree section by section in cost (PMP's cost may sit below the DP's
+    /// by its speed quantisation) and over the slice in energy (0.5 %) and trip time (0.2 %).
+    #[test]
+    fn pmp_matches_energy_dp_on_urban_delivery_sections_10_to_13() {
+        use crate::energy_dp::{self, EnergyDpSettings};
+        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
+        let (c, force) = urban_corridor(4.0, 1.0);
+        let part = slice(&c, 10, 13);
+        let beta = Beta::Constant(force.beta_for_speed(35.0 / 3.6));
+        let p = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), false)).unwrap();
+        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, false)).unwrap();
+        for (a, b) in p.sections.iter().zip(&d.sections) {
+            let dc = (a.totals.cost_j - b.totals.cost_j) / b.totals.cost_j;
+            assert!(dc < 1e-3, "section {}: PMP cost {:+.4} % above the DP's ({:?})", a.section, 100.0 * dc, a.status);
+            assert!(a.totals.max_traction_excess_n < 1.0, "section {}: K jumps (traction excess {} N)", a.section, a.totals.max_traction_excess_n);
+        }
+        // section 10 closes every link (overshoot → earlier coast, corner touch of K_u), and the
+        // necessary conditions hold along it: ψ = 1 on partial power, jumps only on a bound with
+        // the sign of 4.32
+        assert_eq!(p.sections[0].status, SectionStatus::Solved, "{:?}", p.sections[0]);
+        let ten = slice(&part, 10, 10);
+        let p10 = pmp::solve(&ten, &force, &PmpSettings::new(Beta::Constant(force.beta_for_speed(35.0 / 3.6)), false)).unwrap();
+        crate::pmp::tests::check_necessary_conditions(&ten, &force, &p10, false);
+        let de = (p.totals.energy_net_j - d.totals.energy_net_j) / d.totals.energy_net_j;
+        let dt = (p.totals.trip_time_s - d.totals.trip_time_s) / d.totals.trip_time_s;
+        assert!(de.abs() < 0.005, "energy {:+.3} %", 100.0 * de);
+        assert!(dt.abs() < 0.002, "trip time {:+.3} %", 100.0 * dt);
+    }
+
+    /// Debug harness: PMP against the DP per section on Urban Delivery (env DV, NS, VS km/h,
+    /// REGEN, BENCH, FIRST/LAST sections, DPDV, DUMP=file.csv, PMP_TRACE):
+    /// `cargo test -p corridor-optimizer --lib urban::debug_sections -- --ignored --nocapture`.
+    #[test]
+    #[ignore = "debug harness"]
+    fn debug_sections() {
+        use crate::energy_dp::{self, EnergyDpSettings};
+        use crate::pmp::{self, Beta, PmpSettings};
+        let dv: f64 = std::env::var("DV").ok().and_then(|x| x.parse().ok()).unwrap_or(4.0);
+        let ns: f64 = std::env::var("NS").ok().and_then(|x| x.parse().ok()).unwrap_or(1.0);
+        let vs: f64 = std::env::var("VS").ok().and_then(|x| x.parse().ok()).unwrap_or(35.0);
+        let regen = std::env::var("REGEN").is_ok();
+        let (c, force) = urban_corridor(dv, ns);
+        let c = match (std::env::var("FIRST").ok().and_then(|x| x.parse().ok()), std::env::var("LAST").ok().and_then(|x| x.parse().ok())) {
+            (Some(a), Some(b)) => slice(&c, a, b),
+            _ => c,
+        };
+        let beta = if std::env::var("BENCH").is_ok() { Beta::from_reference(&c, &force) } else { Beta::Constant(force.beta_for_speed(vs / 3.6)) };
+        let t0 = std::time::Instant::now();
+        let p = pmp::solve(&c, &force, &PmpSettings::new(beta.clone(), regen)).unwrap();
+        let tp = t0.elapsed().as_secs_f64();
+        let cache = format!("/tmp/pmp-dpcache-{dv}-{ns}-{vs}-{regen}-{}-{:?}-{:?}-{}.txt", std::env::var("BENCH").is_ok(), std::env::var("FIRST").ok(), std::env::var("LAST").ok(), std::env::var("DPDV").unwrap_or_default());
+        let dpdv: f64 = std::env::var("DPDV").ok().and_then(|x| x.parse().ok()).unwrap_or(0.01);
+        // DPCACHE=1 keeps the DP's K(s) in /tmp between runs of this harness
+        let use_cache = std::env::var("DPCACHE").is_ok();
+        let d = match std::fs::read_to_string(&cache).ok().filter(|_| use_cache).ok_or(()) {
+            Ok(text) => {
+                let k: Vec<f64> = text.lines().map(|l| l.parse().unwrap()).collect();
+                let mut secs = Vec::new();
+                for (id, i0, i1) in pmp::sections(&c) {
+                    if i1 > i0 {
+                        let (totals, _) = pmp::evaluate(&c, i0..i1 + 1, &k[i0..=i1], &force, &beta, regen);
+                        secs.push(pmp::SectionResult { section: id, s_start_m: c.s_m[i0], s_end_m: c.s_m[i1], status: pmp::SectionStatus::Solved, links: 0, totals });
+                    }
+                }
+                let n = c.len();
+                pmp::assemble(&c, &force, &beta, regen, k, vec![f64::NAN; n], vec![pmp::Regime::Coasting; n], secs, 0.0)
+            }
+            Err(_) => {
+                let d = energy_dp::solve(&c, &force, &EnergyDpSettings { dv_mps: dpdv, ..EnergyDpSettings::new(beta.clone(), regen) }).unwrap();
+                if use_cache {
+                    std::fs::write(&cache, d.k_j.iter().map(|x| format!("{x:e}\n")).collect::<String>()).unwrap();
+                }
+                d
+            }
+        };
+        let td = t0.elapsed().as_secs_f64() - tp;
+        for (a, b) in p.sections.iter().zip(&d.sections) {
+            let de = 100.0 * (a.totals.energy_net_j - b.totals.energy_net_j) / b.totals.energy_net_j;
+            let dt = 100.0 * (a.totals.trip_time_s - b.totals.trip_time_s) / b.totals.trip_time_s;
+            let dc = 100.0 * (a.totals.cost_j - b.totals.cost_j) / b.totals.cost_j;
+            println!("sec {:3} [{:7.0},{:7.0}] exc {:.0} {:?} links {} dE {de:+.3} % dT {dt:+.3} % dCost {dc:+.4} %", a.section, a.s_start_m, a.s_end_m, a.totals.max_traction_excess_n, a.status, a.links);
+        }
+        for i in 0..c.len() - 1 {
+            let kbar = 0.5 * (p.k_j[i] + p.k_j[i + 1]);
+            if p.f_t_n[i] > force.max_tractive_force(kbar) + 1.0 {
+                println!("excess at {} : {} > {} ({:?}) v {} -> {}", c.s_m[i], p.f_t_n[i], force.max_tractive_force(kbar), p.regime[i], p.v_mps[i], p.v_mps[i + 1]);
+            }
+        }
+        let de = 100.0 * (p.totals.energy_net_j - d.totals.energy_net_j) / d.totals.energy_net_j;
+        let dt = 100.0 * (p.totals.trip_time_s - d.totals.trip_time_s) / d.totals.trip_time_s;
+        println!("TOTAL {:?} E {:.4} vs {:.4} MJ dE {de:+.3} % T {:.1} vs {:.1} dT {dt:+.3} % times {tp:.2} s / {td:.2} s", p.status, p.totals.energy_net_j / 1e6, d.totals.energy_net_j / 1e6, p.totals.trip_time_s, d.totals.trip_time_s);
+        if let Ok(dump) = std::env::var("DUMP") {
+            let mut out = String::from("s,vlo,vhi,vref,grade,sec,kp,kd,psi,regp,regd\n");
+            for i in 0..c.len() {
+                out += &format!("{},{},{},{},{},{},{},{},{},{},{}\n", c.s_m[i], c.v_lo_mps[i], c.v_hi_mps[i], c.v_ref_mps[i], c.grade[i], c.section[i], p.k_j[i], d.k_j[i], p.psi[i], p.regime[i].name(), d.regime[i].name());
+            }
+            std::fs::write(dump, out).unwrap();
+        }
     }
 }
