@@ -39,7 +39,9 @@ pub struct Args {
     /// Output directory.
     #[arg(long)]
     pub out: PathBuf,
-    /// Directory of VECTO `.vdri` cycles to drive.
+    /// Directory of VECTO `.vdri` cycles to drive (each trip picks one at random), or one `.vdri`
+    /// file (e.g. `sample-data/cycles/synthetic/DecelPatterns.vdri`, whose few repeated
+    /// deceleration patterns fill a few bin pairs fast: the ground-truth recovery check).
     #[arg(long, default_value = "sample-data/cycles/vecto")]
     pub cycles: PathBuf,
     /// Sensor noise σ while moving, m/s.
@@ -73,11 +75,15 @@ pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
         ..SynthSettings::default()
     };
     set.validate()?;
-    let mut paths: Vec<PathBuf> = std::fs::read_dir(&args.cycles)
-        .with_context(|| format!("{}: cannot list VECTO cycles", args.cycles.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "vdri"))
-        .collect();
+    let mut paths: Vec<PathBuf> = if args.cycles.is_file() {
+        vec![args.cycles.clone()]
+    } else {
+        std::fs::read_dir(&args.cycles)
+            .with_context(|| format!("{}: cannot list VECTO cycles", args.cycles.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "vdri"))
+            .collect()
+    };
     paths.sort();
     anyhow::ensure!(!paths.is_empty(), "{}: no .vdri cycles", args.cycles.display());
     let cycles = paths.iter().map(|p| synth::read_vecto(p)).collect::<Result<Vec<_>, _>>()?;
