@@ -94,6 +94,43 @@ fn golden_hd_time() {
     assert_eq!(o.manifest.totals.segments_unfiltered, 12);
 }
 
+/// Golden case `sample-fleet`: `corridor stats` straight on the committed real logs of
+/// `sample-data/fleet/` (12 recorded hd-time cycles, see its README) — the Parquet folder is
+/// compared with the golden CSV files, and every MCAP folder (json, protobuf, ROS 2 cdr, ROS 1)
+/// must render to the same text.
+#[test]
+fn golden_sample_fleet() {
+    let dir = tmp("golden-sample-fleet");
+    let stats_cols = ["bin1", "bin2", "v1_lo_kmh", "v1_hi_kmh", "v2_lo_kmh", "v2_hi_kmh", "count", "dmu_mps2", "sigma_mps2", "min_rate_mps2", "max_rate_mps2"];
+    let dec_cols = ["vehicle_id", "trip_id", "t_start_us", "t_end_us", "t_trim_start_us", "t_trim_end_us", "v1_mps", "v2_mps", "rate_mps2", "bin1", "bin2", "is_stop"];
+    let mut want: Option<(String, String, String)> = None;
+    for variant in ["parquet", "mcap-json", "mcap-protobuf", "mcap-cdr", "mcap-ros1"] {
+        let input = root().join("sample-data/fleet").join(variant);
+        let out = dir.join(variant);
+        let o = run_stats(&cfg(vec![input.display().to_string()], &out)).unwrap();
+        assert_eq!(o.exit_code, 0, "{variant}: {:?}", o.messages);
+        assert_eq!(o.manifest.inputs.len(), 12, "{variant}");
+        let stats = csv(&read_parquet(&out.join("deceleration_stats.parquet")).unwrap(), &stats_cols, 6);
+        let dec = csv(&read_parquet(&out.join("decelerations.parquet")).unwrap(), &dec_cols, 6);
+        let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+        let counts = serde_json::to_string_pretty(&m["totals"]).unwrap() + "\n";
+        match &want {
+            None => {
+                assert!(o.table.total_count() > 50, "{}", o.table.total_count());
+                golden("sample-fleet", "deceleration_stats.csv", &stats);
+                golden("sample-fleet", "decelerations.csv", &dec);
+                golden("sample-fleet", "manifest_counts.json", &counts);
+                want = Some((stats, dec, counts));
+            }
+            Some((s, d, c)) => {
+                assert!(&stats == s, "{variant}: deceleration_stats differ from parquet:\n{}", diff(s, &stats));
+                assert!(&dec == d, "{variant}: decelerations differ from parquet:\n{}", diff(d, &dec));
+                assert!(&counts == c, "{variant}: manifest totals differ from parquet:\n{}", diff(c, &counts));
+            }
+        }
+    }
+}
+
 /// Per-file tables merged with `--merge` equal the table of one run over all files.
 #[test]
 fn merge_equals_all_at_once() {
