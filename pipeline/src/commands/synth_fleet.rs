@@ -98,34 +98,44 @@ pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
     );
     let samples = AtomicU64::new(0);
     let files = AtomicU64::new(0);
-    let results = (0..set.vehicles)
-        .into_par_iter()
-        .map(|vi| {
-            synth::generate_vehicle(&set, &cycles, vi, |day| {
-                let dir = args.out.join(format!("vehicle_id={}", day.vehicle_id)).join(format!("date={}", day.date));
-                let traces: Vec<Trace> = day
-                    .trips
-                    .into_iter()
-                    .filter(|t| !t.ts_us.is_empty())
-                    .map(|t| Trace { vehicle_id: day.vehicle_id.clone(), trip_id: t.trip_id, ts_us: t.ts_us, speed_mps: t.speed_mps })
-                    .collect();
-                let n: u64 = traces.iter().map(|t| t.ts_us.len() as u64).sum();
-                if args.format == FleetFormat::Parquet {
-                    write_traces(&dir.join("part.parquet"), &traces, args.format, layout, &set)?;
-                    files.fetch_add(1, Ordering::Relaxed);
-                } else {
-                    for t in &traces {
-                        write_traces(&dir.join(format!("{}.mcap", t.trip_id)), std::slice::from_ref(t), args.format, layout, &set)?;
+    // Vehicles in groups of one per thread. Not one flat `into_par_iter`: a rayon worker that
+    // waits for polars' own thread pool (the Parquet writer) steals further vehicles meanwhile,
+    // so a flat loop starts every vehicle at once and holds a vehicle-day of samples for each
+    // (40 vehicles × 4 h: 1.1 GB peak). Grouped, at most one group's vehicle-days are in memory.
+    let group = rayon::current_num_threads().max(1);
+    let vehicle_ids: Vec<u32> = (0..set.vehicles).collect();
+    let mut results = Vec::with_capacity(vehicle_ids.len());
+    for ids in vehicle_ids.chunks(group) {
+        let part = ids
+            .par_iter()
+            .map(|&vi| {
+                synth::generate_vehicle(&set, &cycles, vi, |day| {
+                    let dir = args.out.join(format!("vehicle_id={}", day.vehicle_id)).join(format!("date={}", day.date));
+                    let traces: Vec<Trace> = day
+                        .trips
+                        .into_iter()
+                        .filter(|t| !t.ts_us.is_empty())
+                        .map(|t| Trace { vehicle_id: day.vehicle_id.clone(), trip_id: t.trip_id, ts_us: t.ts_us, speed_mps: t.speed_mps })
+                        .collect();
+                    let n: u64 = traces.iter().map(|t| t.ts_us.len() as u64).sum();
+                    if args.format == FleetFormat::Parquet {
+                        write_traces(&dir.join("part.parquet"), &traces, args.format, layout, &set)?;
                         files.fetch_add(1, Ordering::Relaxed);
+                    } else {
+                        for t in &traces {
+                            write_traces(&dir.join(format!("{}.mcap", t.trip_id)), std::slice::from_ref(t), args.format, layout, &set)?;
+                            files.fetch_add(1, Ordering::Relaxed);
+                        }
                     }
-                }
-                let total = samples.fetch_add(n, Ordering::Relaxed) + n;
-                pb.set_message(format!("{:.1} M samples", total as f64 * 1e-6));
-                pb.inc(1);
-                Ok(())
+                    let total = samples.fetch_add(n, Ordering::Relaxed) + n;
+                    pb.set_message(format!("{:.1} M samples", total as f64 * 1e-6));
+                    pb.inc(1);
+                    Ok(())
+                })
             })
-        })
-        .collect::<Result<Vec<_>, _>>()?;
+            .collect::<Result<Vec<_>, _>>()?;
+        results.extend(part);
+    }
     pb.finish_and_clear();
     let mut drawn = results.first().map(|r| r.0.clone()).context("no vehicles")?;
     for r in &results[1..] {
