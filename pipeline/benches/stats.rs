@@ -98,6 +98,43 @@ fn main() {
         files.par_iter().map(|p| corridor_pipeline::ingest::parquet::read_parquet_traces(p, &st).unwrap().traces[0].ts_us.len()).sum::<usize>()
     });
     assert_eq!(n_ingest, samples);
+    // Stage breakdown on traces already in memory (all threads, as in the run).
+    let traces: Vec<corridor_pipeline::ingest::Trace> = {
+        use rayon::prelude::*;
+        files.par_iter().flat_map(|p| corridor_pipeline::ingest::parquet::read_parquet_traces(p, &st).unwrap().traces).collect()
+    };
+    let ch3 = corridor_pipeline::chapter3::Chapter3Settings::default();
+    let (t_segment, segments) = best_of(3, || {
+        use rayon::prelude::*;
+        traces.par_iter().flat_map(|t| corridor_pipeline::segment::segment_trace(t, &ch3.segment).unwrap().0).collect::<Vec<_>>()
+    });
+    let (t_filter, filtered) = best_of(3, || {
+        use rayon::prelude::*;
+        segments
+            .par_iter()
+            .map(|s| match corridor_pipeline::filter::filter_segment(s, &ch3.filter).unwrap() {
+                corridor_pipeline::filter::FilterOutcome::Filtered(v) => v,
+                _ => s.speed_mps.clone(),
+            })
+            .collect::<Vec<_>>()
+    });
+    let (t_detect, n_detect) = best_of(3, || {
+        use rayon::prelude::*;
+        segments
+            .par_iter()
+            .zip(&filtered)
+            .map(|(s, f)| {
+                let (mut out, mut counts) = (Vec::new(), corridor_pipeline::detect::DetectCounts::default());
+                corridor_pipeline::detect::detect_segment(s, f, &ch3.detect, &mut out, &mut counts);
+                out.len()
+            })
+            .sum::<usize>()
+    });
+    let (t_chapter3, _) = best_of(3, || {
+        use rayon::prelude::*;
+        traces.par_iter().map(|t| corridor_pipeline::chapter3::process_trace(t, &ch3, false).unwrap().decelerations.len()).sum::<usize>()
+    });
+    drop((traces, segments, filtered));
     let cfg = StatsConfig::new(vec![dir.join("logs").display().to_string()], dir.join("out"));
     let (t_stats, outcome) = best_of(3, || run_stats(&cfg).unwrap());
     assert_eq!(outcome.exit_code, 0);
@@ -105,6 +142,11 @@ fn main() {
     let stats_rate = samples as f64 / t_stats;
     println!("bare polars scan (4 columns, collect): {t_scan:.3} s  {:.2} M samples/s", scan_rate / 1e6);
     println!("ingest only (read_parquet_traces):     {t_ingest:.3} s  {:.2} M samples/s", samples as f64 / t_ingest / 1e6);
+    let stage = |name: &str, t: f64| println!("  {name:<37}{t:.3} s  {:.2} M samples/s", samples as f64 / t / 1e6);
+    stage("stage: segment + resample", t_segment);
+    stage("stage: filtfilt", t_filter);
+    stage(&format!("stage: detect ({n_detect} decelerations)"), t_detect);
+    stage("chapter 3 per trip (process_trace)", t_chapter3);
     println!(
         "corridor stats end to end:             {t_stats:.3} s  {:.2} M samples/s  ({} decelerations)",
         stats_rate / 1e6,

@@ -233,6 +233,11 @@ fn median_step_us(ts: &[i64], scratch: &mut Vec<i64>) -> Option<f64> {
     if ts.len() < 2 {
         return None;
     }
+    // Uniform steps (clean logs): the median is that step; no copy, no selection.
+    let d0 = ts[1].saturating_sub(ts[0]);
+    if ts.windows(2).all(|w| w[1].saturating_sub(w[0]) == d0) {
+        return Some(d0 as f64);
+    }
     scratch.clear();
     scratch.extend(ts.windows(2).map(|w| w[1].saturating_sub(w[0])));
     Some(median_in_place(scratch))

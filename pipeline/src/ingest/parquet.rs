@@ -170,6 +170,22 @@ fn labels(path: &Path, df: &DataFrame, name: &str) -> Result<StringChunked> {
     Ok(s.str().map_err(|e| Error::polars(path, e))?.clone())
 }
 
+/// Whether every value of `ca` is the same non-null string. Per chunk, bit-equal 16-byte views
+/// are equal strings (the Parquet reader gives every row of a dictionary value the same view),
+/// so the common single-trip file is checked without touching the string bytes; otherwise the
+/// strings are compared.
+fn is_constant(ca: &StringChunked) -> bool {
+    if ca.is_empty() || ca.null_count() > 0 {
+        return false;
+    }
+    let Some(first) = ca.get(0) else { return false };
+    ca.downcast_iter().all(|arr| {
+        let views = arr.views();
+        let Some(v0) = views.first() else { return true };
+        arr.value(0) == first && (views.iter().all(|v| v == v0) || arr.values_iter().all(|x| x == first))
+    })
+}
+
 /// Marks a null time in [`times_us`].
 const NULL_TIME: i64 = i64::MIN;
 
@@ -289,12 +305,7 @@ pub fn read_parquet_traces(path: &Path, st: &ParquetSettings) -> Result<ParquetR
     let default_trip = part(&st.trip_col);
 
     let null_times = time.iter().filter(|&&t| t == NULL_TIME).count();
-    let constant = |c: &Option<StringChunked>| {
-        c.as_ref().is_none_or(|ca| {
-            let first = ca.get(0);
-            first.is_some() && ca.iter().all(|v| v == first)
-        })
-    };
+    let constant = |c: &Option<StringChunked>| c.as_ref().is_none_or(is_constant);
     let trip_known = trips.is_some() || default_trip.is_some();
     if null_times == 0 && trip_known && constant(&vehicles) && constant(&trips) {
         // Fast path, the common layout: one trip per file, no null time — move the columns.
@@ -443,5 +454,32 @@ mod tests {
         assert!((a.speed_mps[0] - 10.0).abs() < 1e-12 && a.speed_mps[1].is_nan());
         assert_eq!(r.traces[1].vehicle_id, "8");
         assert!((r.traces[1].speed_mps[0] - 5.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn constant_label_columns() {
+        let long = "V0001-T0001-a-trip-name-longer-than-12-bytes";
+        let ca = |v: Vec<Option<&str>>| StringChunked::from_iter_options("x".into(), v.into_iter());
+        // Separately appended long strings: different views, equal strings.
+        assert!(is_constant(&ca(vec![Some(long); 5])));
+        assert!(is_constant(&ca(vec![Some("short"); 3])));
+        assert!(!is_constant(&ca(vec![Some(long), Some(long), Some("other")])));
+        assert!(!is_constant(&ca(vec![Some(long), None, Some(long)])));
+        assert!(!is_constant(&ca(vec![None, None])));
+        assert!(!is_constant(&ca(vec![])));
+        // Several chunks: the same value, and a chunk with another value.
+        let mut a = ca(vec![Some(long); 4]);
+        a.append(&ca(vec![Some(long); 2])).unwrap();
+        assert_eq!(a.chunks().len(), 2);
+        assert!(is_constant(&a));
+        a.append(&ca(vec![Some("zzz")])).unwrap();
+        assert!(!is_constant(&a));
+        // Read back from Parquet (dictionary-encoded, shared views).
+        let n = 10_000;
+        let mut df = df!("vehicle_id" => vec![long; n], "trip_id" => vec!["t1"; n], "ts_us" => (0..n as i64).collect::<Vec<_>>(), "speed_mps" => vec![1.0; n]).unwrap();
+        let p = write("const.parquet", &mut df);
+        let r = read_parquet_traces(&p, &ParquetSettings::default()).unwrap();
+        assert_eq!(r.traces.len(), 1);
+        assert_eq!((r.traces[0].vehicle_id.as_str(), r.traces[0].ts_us.len()), (long, n));
     }
 }
