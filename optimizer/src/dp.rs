@@ -109,6 +109,16 @@ pub struct DpSettings {
     /// error is confined to the few intervals holding a kink). 0 = call the map every time.
     /// The forward pass always uses the map itself.
     pub fuel_table_points: usize,
+    /// Launch model (not in the thesis, see the module docs): a gear whose engine speed
+    /// ω = v γ_g γ_fd / r_w is below ω_min may still drive with the clutch slipping, the engine
+    /// held at ω_min, as long as the gearbox input turns at least at ω_idle (gear 1: any
+    /// speed). Without it the chapter 5 corridors of Urban Delivery are infeasible after every
+    /// stop with the `thesis-ch5` preset (800–2100 rpm).
+    pub clutch_slip: bool,
+    /// Highest vehicle speed at which the clutch may slip, m/s (default 15 km/h: the launch
+    /// from, and the arrival at, the chapter 5 stop speed of 10 km/h; above it 5.12 holds
+    /// strictly, so the DP cannot lug a high gear with a slipping clutch).
+    pub clutch_slip_max_mps: f64,
 }
 
 impl Default for DpSettings {
@@ -124,6 +134,8 @@ impl Default for DpSettings {
             end_speed_mps: None,
             parallel: true,
             fuel_table_points: 256,
+            clutch_slip: true,
+            clutch_slip_max_mps: 15.0 / 3.6,
         }
     }
 }
@@ -161,6 +173,8 @@ impl DpSettings {
 pub enum Mode {
     /// Same gear with flywheel torque above the drag torque (fuel injected, or T_fw ≥ −T_d).
     Drive,
+    /// Same gear with the clutch slipping (launch model): engine at ω_min, T_fw ≥ 0.
+    Launch,
     /// Same gear, no fuel and the service brake (speed reduced to a lower target).
     Brake,
     /// Coasting with gear: no fuel, engine drag (5.9).
@@ -178,6 +192,7 @@ impl Mode {
     pub fn as_str(self) -> &'static str {
         match self {
             Mode::Drive => "drive",
+            Mode::Launch => "launch",
             Mode::Brake => "brake",
             Mode::CoastGear => "coast_gear",
             Mode::CoastNeutral => "coast_neutral",
@@ -210,6 +225,8 @@ pub struct DpPoint {
     pub fuel_rate_gps: f64,
     /// Fuel used from the start to this point, g.
     pub fuel_g: f64,
+    /// Road grade the DP used from this point to the next (that of the stage it lies in).
+    pub grade: f64,
 }
 
 /// Solver outcome as data (bad input is an `Err` of [`DpSolver::new`] instead).
@@ -274,6 +291,35 @@ impl DpSolution {
             prev = Some(p);
         }
         n
+    }
+
+    /// The stored controls as a plan for the forward simulator's [`crate::sim::replay`]:
+    /// nodes at the trajectory points with their speeds as targets, the DP's grade of each
+    /// step, gears (during a gear change the gear being engaged) and
+    /// [`crate::sim::StepControl::OpenClutch`] on the steps of a gear change.
+    pub fn replay_plan(&self) -> (crate::sim::SpeedPlan, Vec<crate::sim::StepControl>) {
+        use crate::sim::{SpeedPlan, StepControl};
+        let pts = &self.trajectory;
+        let n = pts.len();
+        let mut gear = vec![0usize; n];
+        let mut next_gear = pts.last().map_or(0, |p| p.gear as usize);
+        for i in (0..n).rev() {
+            if pts[i].mode == Mode::Shift {
+                gear[i] = next_gear;
+            } else {
+                gear[i] = pts[i].gear as usize;
+                next_gear = gear[i];
+            }
+        }
+        let controls = pts.iter().map(|p| if p.mode == Mode::Shift { StepControl::OpenClutch } else { StepControl::Follow }).collect();
+        let plan = SpeedPlan {
+            s_m: pts.iter().map(|p| p.s_m).collect(),
+            v_mps: pts.iter().map(|p| p.v_mps).collect(),
+            grade: pts.iter().map(|p| p.grade).collect(),
+            stop_s: vec![0.0; n],
+            gear: Some(gear),
+        };
+        (plan, controls)
     }
 
     /// Share of the distance spent in a mode, 0..1.
@@ -383,6 +429,8 @@ pub struct DpSolver<'a> {
 #[derive(Debug)]
 struct FuelTable {
     n_speeds: usize,
+    /// Speed spacing of the rows (∆v/2), m/s.
+    dv: f64,
     m: usize,
     /// Per row (speed index · (G+1) + gear): lowest torque, torque step; `step <= 0`: unusable.
     lo: Vec<f64>,
@@ -492,9 +540,8 @@ impl<'a> DpSolver<'a> {
         }
         let cm = (0..=n_gears).map(|g| powertrain.mass_factor(g)).collect();
         let v_max = stages.iter().map(|st| st.top(dv)).fold(0.0, f64::max);
-        let fuel_table = (settings.fuel_table_points > 0).then(|| FuelTable::build(powertrain, n_gears, dv, v_max, settings.fuel_table_points));
-        Ok(DpSolver {
-            fuel_table,
+        let mut solver = DpSolver {
+            fuel_table: None,
             pt: powertrain,
             n_gears,
             cm,
@@ -505,7 +552,11 @@ impl<'a> DpSolver<'a> {
             max_brake: powertrain.max_brake_force_n(),
             stages,
             settings,
-        })
+        };
+        if solver.settings.fuel_table_points > 0 {
+            solver.fuel_table = Some(FuelTable::build(&solver, v_max));
+        }
+        Ok(solver)
     }
 
     /// The settings in use.
@@ -550,113 +601,183 @@ impl<'a> DpSolver<'a> {
 
     // ---------------------------------------------------------------- physics of one step
 
+    /// Engine speed of a state (ω_idle in neutral, ω_min while the clutch slips).
     fn omega(&self, g: usize, v: f64) -> f64 {
-        if g == 0 { self.pt.idle_speed_radps() } else { self.pt.engine_speed_radps(g, v) }
+        match g {
+            0 => self.pt.idle_speed_radps(),
+            _ => self.engine_point(g, v).map_or_else(|| self.pt.engine_speed_radps(g, v), |e| e.w_e),
+        }
+    }
+
+    /// Operating point of engaged gear g at speed v: in 5.12's range the clutch is closed
+    /// (ω_e = ω_in = v γ_g γ_fd / r_w); below ω_min with [`DpSettings::clutch_slip`] the
+    /// clutch slips (ω_e = ω_min, ω_in ≥ ω_idle, or any ω_in > 0 in gear 1). `None`: the gear
+    /// cannot be used at v.
+    fn engine_point(&self, g: usize, v: f64) -> Option<EnginePoint> {
+        if g == 0 || g > self.n_gears || !(v > 0.0) {
+            return None;
+        }
+        let w = self.pt.engine_speed_radps(g, v);
+        if self.pt.gear_feasible(g, v) {
+            return Some(EnginePoint { w_e: w, w_in: w, slip: false });
+        }
+        let w_min = self.pt.min_speed_radps();
+        if self.settings.clutch_slip
+            && v <= self.settings.clutch_slip_max_mps + V_TOL
+            && w < w_min
+            && (g == 1 || w >= self.pt.idle_speed_radps() * (1.0 - 1e-9))
+        {
+            return Some(EnginePoint { w_e: w_min, w_in: w, slip: true });
+        }
+        None
+    }
+
+    /// Engaged gear g can be used at v (closed or slipping clutch).
+    fn usable(&self, g: usize, v: f64) -> bool {
+        self.engine_point(g, v).is_some()
+    }
+
+    /// Mass factor of a state: c_m(g) with the clutch closed, c_m(0) while it slips (the
+    /// engine is not coupled to the wheels' speed).
+    fn cm_of(&self, g: usize, ep: &EnginePoint) -> f64 {
+        if ep.slip { self.cm[0] } else { self.cm[g] }
     }
 
     /// Per-state quantities of a same-gear step (computed once, reused over all targets).
     fn drive_ctx(&self, g: usize, v: f64, d: f64, grade: f64) -> Option<DriveCtx> {
-        if g == 0 || !self.pt.gear_feasible(g, v) {
-            return None;
-        }
-        let omega = self.pt.engine_speed_radps(g, v);
-        let t_d = self.pt.drag_torque_nm(omega);
+        let ep = self.engine_point(g, v)?;
         Some(DriveCtx {
             g,
             v,
             d,
-            omega,
-            f_env: self.pt.env_force_n(v, grade),
-            t_d,
-            f_coast: self.pt.wheel_torque_nm(g, omega, -t_d) / self.rw,
-            t_max: self.pt.max_flywheel_torque_nm(omega),
-            m_cm: self.mass * self.cm[g],
-            row: None,
+            grade,
+            omega: ep.w_e,
+            slip: ep.slip,
+            // A slipping clutch passes torque from the faster engine to the gearbox only:
+            // T_fw ≥ 0, and the engine burns fuel to hold ω_min even at T_fw = 0.
+            slip_idle_rate: if ep.slip { self.pt.fuel_rate_gps(ep.w_e, 0.0)? } else { 0.0 },
+            m_cm: self.mass * self.cm_of(g, &ep),
+            use_table: self.fuel_table.is_some(),
         })
     }
 
     /// Same gear to `v_target` (5.20, 5.21): the flywheel torque or brake force that reaches
-    /// it. `Err(true)` when the torque limit is exceeded (higher targets are out of reach too).
+    /// it. The operating point (engine speed for the fuel map, torque limit and gearbox loss)
+    /// and F_env are taken at the step's mean speed v̄ = (v_k + v_k+1)/2, so that the engine
+    /// turns through exactly ∆θ = ω(v̄) t_k = ∆s γ_g γ_fd / r_w and its work is T_fw ∆θ (the
+    /// same accounting as the forward simulator; Euler forward at v_k, the thesis's
+    /// discretisation, under-counts the fuel of every acceleration by ≈ ∆v / 2v). While the
+    /// clutch slips (state at v_k below ω_min) the engine stays at ω_min for the step, and a
+    /// step that ends with the clutch closed is charged raising the engine from ω_min to the
+    /// gear's speed (5.13). `Err(true)` when the torque limit is far exceeded (higher targets
+    /// are out of reach too).
     fn drive_to(&self, c: &DriveCtx, v_target: f64) -> Result<Step, bool> {
-        if v_target <= 0.0 || !self.pt.gear_feasible(c.g, v_target) {
+        if v_target <= 0.0 {
             return Err(false);
         }
-        let f_req = c.m_cm * (v_target * v_target - c.v * c.v) / (2.0 * c.d) - c.f_env;
+        let ep_end = self.engine_point(c.g, v_target).ok_or(false)?;
+        let vm = 0.5 * (c.v + v_target);
+        let w_in = self.pt.engine_speed_radps(c.g, vm);
+        let w_e = if c.slip { c.omega } else { w_in };
+        let f_env = self.pt.env_force_n(vm, c.grade);
+        let f_req = c.m_cm * (v_target * v_target - c.v * c.v) / (2.0 * c.d) - f_env;
         let time_s = 2.0 * c.d / (c.v + v_target);
-        if f_req < c.f_coast {
-            let brake = c.f_coast - f_req;
+        let t_lo = if c.slip { 0.0 } else { -self.pt.drag_torque_nm(w_e) };
+        let extra = if c.slip && !ep_end.slip { self.pt.gear_change_fuel_g(c.omega, ep_end.w_e) } else { 0.0 };
+        let f_coast = self.pt.wheel_torque_nm(c.g, w_in, t_lo) / self.rw;
+        if f_req < f_coast {
+            let brake = f_coast - f_req;
             if brake > self.max_brake {
                 return Err(false);
             }
-            return Ok(Step { fuel_g: 0.0, time_s, v_end: v_target, omega: c.omega, t_fw: -c.t_d, brake_n: brake, mode: Mode::Brake });
+            return Ok(Step {
+                fuel_g: c.slip_idle_rate * time_s + extra,
+                time_s,
+                v_end: v_target,
+                omega: c.omega,
+                t_fw: t_lo,
+                brake_n: brake,
+                mode: Mode::Brake,
+            });
         }
-        let t_fw = self.pt.flywheel_torque_for_wheel_nm(c.g, c.omega, f_req * self.rw);
-        if t_fw > c.t_max + 1e-9 {
-            return Err(true);
+        let t_fw = self.pt.flywheel_torque_for_wheel_nm(c.g, w_in, f_req * self.rw);
+        let t_max = self.pt.max_flywheel_torque_nm(w_e);
+        if t_fw > t_max + 1e-9 {
+            // T_max(ω(v̄)) changes with the target, so only a clear excess stops the scan
+            return Err(t_fw > 1.5 * t_max + 100.0);
         }
-        let t_fw = t_fw.max(-c.t_d);
-        let rate = match c.row {
-            Some(row) => self.fuel_table.as_ref().and_then(|ft| ft.fuel(row, t_fw)),
-            None => self.pt.fuel_rate_gps(c.omega, t_fw),
+        let t_fw = t_fw.max(t_lo);
+        let table_row = if c.use_table && !c.slip { self.fuel_table.as_ref().and_then(|ft| ft.row(self.ng(), c.g, vm).map(|r| (ft, r))) } else { None };
+        let rate = match table_row {
+            Some((ft, row)) => ft.fuel(row, t_fw),
+            None => self.pt.fuel_rate_gps(w_e, t_fw),
         }
         .ok_or(false)?;
-        Ok(Step { fuel_g: rate * time_s, time_s, v_end: v_target, omega: c.omega, t_fw, brake_n: 0.0, mode: Mode::Drive })
+        let mode = if c.slip { Mode::Launch } else { Mode::Drive };
+        Ok(Step { fuel_g: rate * time_s + extra, time_s, v_end: v_target, omega: c.omega, t_fw, brake_n: 0.0, mode })
     }
 
     fn step_drive(&self, g: usize, v: f64, v_target: f64, d: f64, grade: f64) -> Option<Step> {
-        self.drive_to(&self.drive_ctx(g, v, d, grade)?, v_target).ok()
+        let ctx = DriveCtx { use_table: false, ..self.drive_ctx(g, v, d, grade)? };
+        self.drive_to(&ctx, v_target).ok()
     }
 
     /// Same gear at full torque from v over d (used when an interpolated target asks for more).
     fn step_full_torque(&self, g: usize, v: f64, d: f64, grade: f64) -> Option<Step> {
-        if g == 0 || !self.pt.gear_feasible(g, v) {
-            return None;
-        }
-        let omega = self.pt.engine_speed_radps(g, v);
+        let ep = self.engine_point(g, v)?;
+        let omega = ep.w_e;
         let t_fw = self.pt.max_flywheel_torque_nm(omega);
-        let f = self.pt.wheel_torque_nm(g, omega, t_fw) / self.rw + self.pt.env_force_n(v, grade);
-        let v2 = v * v + 2.0 * d * f / (self.mass * self.cm[g]);
+        let f = self.pt.wheel_torque_nm(g, ep.w_in, t_fw) / self.rw + self.pt.env_force_n(v, grade);
+        let v2 = v * v + 2.0 * d * f / (self.mass * self.cm_of(g, &ep));
         if v2 <= 0.0 {
             return None;
         }
         let v_end = v2.sqrt();
-        if !self.pt.gear_feasible(g, v_end) {
+        if !self.usable(g, v_end) {
             return None;
         }
         let rate = self.pt.fuel_rate_gps(omega, t_fw)?;
         let time_s = 2.0 * d / (v + v_end);
-        Some(Step { fuel_g: rate * time_s, time_s, v_end, omega, t_fw, brake_n: 0.0, mode: Mode::Drive })
+        let mode = if ep.slip { Mode::Launch } else { Mode::Drive };
+        Some(Step { fuel_g: rate * time_s, time_s, v_end, omega, t_fw, brake_n: 0.0, mode })
     }
 
     /// Coasting in neutral (`g = 0` result) or with gear `g` over d; brakes down to `v_top`
     /// against overspeed (5.22).
     fn step_coast(&self, neutral: bool, g: usize, v: f64, d: f64, grade: f64, v_top: f64) -> Option<Step> {
-        let (cm, f_w, omega, t_fw, rate, mode) = if neutral {
-            (self.cm[0], 0.0, self.pt.idle_speed_radps(), 0.0, self.idle_fuel, Mode::CoastNeutral)
-        } else {
-            if g == 0 || !self.pt.gear_feasible(g, v) {
-                return None;
-            }
-            let omega = self.pt.engine_speed_radps(g, v);
-            let t_d = self.pt.drag_torque_nm(omega);
-            (self.cm[g], self.pt.wheel_torque_nm(g, omega, -t_d) / self.rw, omega, -t_d, 0.0, Mode::CoastGear)
-        };
-        let f = f_w + self.pt.env_force_n(v, grade);
-        let v2 = v * v + 2.0 * d * f / (self.mass * cm);
-        if v2 <= 1e-6 {
+        if !neutral && (g == 0 || !self.pt.gear_feasible(g, v)) {
             return None;
         }
-        let mut v_end = v2.sqrt();
-        let mut brake_n = 0.0;
-        if v_end > v_top + V_TOL {
-            brake_n = self.mass * cm * (v2 - v_top * v_top) / (2.0 * d);
-            if brake_n > self.max_brake {
+        // One predictor-corrector pass: the forces at the step's mean speed (as in drive_to).
+        let mut vm = v;
+        let mut out = None;
+        for _ in 0..2 {
+            let (cm, f_w, omega, t_fw, rate, mode) = if neutral {
+                (self.cm[0], 0.0, self.pt.idle_speed_radps(), 0.0, self.idle_fuel, Mode::CoastNeutral)
+            } else {
+                let omega = self.pt.engine_speed_radps(g, vm);
+                let t_d = self.pt.drag_torque_nm(omega);
+                (self.cm[g], self.pt.wheel_torque_nm(g, omega, -t_d) / self.rw, self.pt.engine_speed_radps(g, v), -t_d, 0.0, Mode::CoastGear)
+            };
+            let f = f_w + self.pt.env_force_n(vm, grade);
+            let v2 = v * v + 2.0 * d * f / (self.mass * cm);
+            if v2 <= 1e-6 {
                 return None;
             }
-            v_end = v_top;
+            let v_free = v2.sqrt();
+            let (mut v_end, mut brake_n) = (v_free, 0.0);
+            if v_end > v_top + V_TOL {
+                brake_n = self.mass * cm * (v2 - v_top * v_top) / (2.0 * d);
+                if brake_n > self.max_brake {
+                    return None;
+                }
+                v_end = v_top;
+            }
+            let time_s = 2.0 * d / (v + v_end);
+            out = Some(Step { fuel_g: rate * time_s, time_s, v_end, omega, t_fw, brake_n, mode });
+            vm = 0.5 * (v + v_free);
         }
-        let time_s = 2.0 * d / (v + v_end);
-        Some(Step { fuel_g: rate * time_s, time_s, v_end, omega, t_fw, brake_n, mode })
+        out
     }
 
     /// Rolls with open clutch for τ_g from stage k at speed v (5.3.5): where it ends.
@@ -717,17 +838,14 @@ impl<'a> DpSolver<'a> {
 
     /// Fuel of a gear change from gear `from` at speed v to `to` ending at v_end (5.24, 5.13).
     fn shift_fuel_g(&self, from: usize, v: f64, to: usize, v_end: f64) -> Option<f64> {
-        if to == 0 || to == from || !self.pt.gear_feasible(to, v_end) {
+        if to == 0 || to == from {
             return None;
         }
-        if from != 0 && !self.pt.gear_feasible(from, v) {
-            return None;
-        }
+        let w2 = self.engine_point(to, v_end)?.w_e;
+        let w1 = if from == 0 { self.pt.idle_speed_radps() } else { self.engine_point(from, v)?.w_e };
         if from != 0 && self.settings.max_gear_step < self.n_gears && from.abs_diff(to) > self.settings.max_gear_step {
             return None;
         }
-        let w1 = self.omega(from, v);
-        let w2 = self.pt.engine_speed_radps(to, v_end);
         let downshift = from == 0 || to < from;
         let run = if downshift { self.pt.fuel_rate_gps(w1, 0.0)? * self.tau } else { 0.0 };
         Some(run + self.pt.gear_change_fuel_g(w1, w2))
@@ -790,8 +908,7 @@ impl<'a> DpSolver<'a> {
             return best;
         }
         if g >= 1 {
-            let Some(mut ctx) = self.drive_ctx(g, v, d, st.grade) else { return best };
-            ctx.row = self.fuel_table.as_ref().and_then(|ft| ft.row(ng, dv, g, v));
+            let Some(ctx) = self.drive_ctx(g, v, d, st.grade) else { return best };
             for jj in 0..nx.n {
                 let jn = j_next[jj * ng + g];
                 if jn >= FEASIBLE_LIMIT {
@@ -864,7 +981,7 @@ impl<'a> DpSolver<'a> {
         for i in 0..last.n {
             let v = last.v(i, dv);
             for g in 0..ng {
-                let ok = if g == 0 { self.settings.allow_neutral } else { self.pt.gear_feasible(g, v) };
+                let ok = if g == 0 { self.settings.allow_neutral } else { self.usable(g, v) };
                 if ok {
                     jl[i * ng + g] = 0.0;
                 }
@@ -994,7 +1111,7 @@ impl<'a> DpSolver<'a> {
         if step.v_end < lo - 1e-6 || step.v_end > top + 1e-6 {
             return None;
         }
-        if g_next >= 1 && !self.pt.gear_feasible(g_next, step.v_end) {
+        if g_next >= 1 && !self.usable(g_next, step.v_end) {
             return None;
         }
         Some((step, g_next))
@@ -1083,6 +1200,7 @@ impl<'a> DpSolver<'a> {
                 brake_force_n: step.brake_n,
                 fuel_rate_gps: if step.time_s > 0.0 { step.fuel_g / step.time_s } else { 0.0 },
                 fuel_g: fuel,
+                grade: 0.0,
             })
         };
         // `residual`: after a gear change that ended between stage k and k+1, at s (< s_k+1).
@@ -1148,10 +1266,25 @@ impl<'a> DpSolver<'a> {
         }
         let end_step = Step { fuel_g: 0.0, time_s: 0.0, v_end: v, omega: self.omega(g, v), t_fw: 0.0, brake_n: 0.0, mode: Mode::End };
         push(traj, s, time, v, g, &end_step, fuel);
+        let (s0, ds) = (self.stages[0].s_m, self.settings.ds_m);
+        for p in traj.iter_mut() {
+            let k = (((p.s_m - s0) / ds + 1e-9).floor().max(0.0) as usize).min(n_st - 1);
+            p.grade = self.stages[k].grade;
+        }
         sol.fuel_g = fuel;
         sol.trip_time_s = time;
         sol
     }
+}
+
+/// Operating point of an engaged gear (see [`DpSolver::engine_point`]).
+#[derive(Debug, Clone, Copy)]
+struct EnginePoint {
+    /// Engine speed, rad/s.
+    w_e: f64,
+    /// Gearbox input speed, rad/s (= w_e unless the clutch slips).
+    w_in: f64,
+    slip: bool,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -1159,19 +1292,21 @@ struct DriveCtx {
     g: usize,
     v: f64,
     d: f64,
+    grade: f64,
+    /// Engine speed at v_k (ω_min while slipping).
     omega: f64,
-    f_env: f64,
-    t_d: f64,
-    f_coast: f64,
-    t_max: f64,
+    slip: bool,
+    /// Fuel flow ṁ_f(ω_min, 0) while the clutch slips (0 otherwise).
+    slip_idle_rate: f64,
     m_cm: f64,
-    /// Fuel table row (backward pass only).
-    row: Option<usize>,
+    /// Use the pre-sampled fuel table (backward pass only).
+    use_table: bool,
 }
 
 impl FuelTable {
-    fn build(pt: &Powertrain, n_gears: usize, dv: f64, v_max: f64, m: usize) -> FuelTable {
-        let ng = n_gears + 1;
+    /// Rows at the half-grid speeds j ∆v/2 (the mean speeds of same-gear transitions).
+    fn build(solver: &DpSolver<'_>, v_max: f64) -> FuelTable {
+        let (pt, ng, dv, m) = (solver.pt, solver.ng(), 0.5 * solver.settings.dv_mps, solver.settings.fuel_table_points);
         let n_speeds = (v_max / dv).ceil() as usize + 2;
         let mut lo = vec![0.0; n_speeds * ng];
         let mut step = vec![0.0; n_speeds * ng];
@@ -1181,11 +1316,10 @@ impl FuelTable {
             .filter_map(|row| {
                 let (j, g) = (row / ng, row % ng);
                 let v = j as f64 * dv;
-                if g == 0 || !pt.gear_feasible(g, v) {
-                    return None;
-                }
-                let w = pt.engine_speed_radps(g, v);
-                let (a, b) = (-pt.drag_torque_nm(w), pt.max_flywheel_torque_nm(w));
+                let ep = solver.engine_point(g, v)?;
+                let w = ep.w_e;
+                let a = if ep.slip { 0.0 } else { -pt.drag_torque_nm(w) };
+                let b = pt.max_flywheel_torque_nm(w);
                 if !(b > a) {
                     return None;
                 }
@@ -1203,11 +1337,12 @@ impl FuelTable {
             step[row] = h;
             vals[row * (m + 1)..(row + 1) * (m + 1)].copy_from_slice(&out);
         }
-        FuelTable { n_speeds, m, lo, step, vals }
+        FuelTable { n_speeds, dv, m, lo, step, vals }
     }
 
-    /// Row of a grid speed v = j ∆v and gear, if tabulated.
-    fn row(&self, ng: usize, dv: f64, g: usize, v: f64) -> Option<usize> {
+    /// Row of a half-grid speed v = j ∆v/2 and gear, if tabulated.
+    fn row(&self, ng: usize, g: usize, v: f64) -> Option<usize> {
+        let dv = self.dv;
         let j = (v / dv).round();
         if (j * dv - v).abs() > 1e-9 || j < 0.0 || j as usize >= self.n_speeds {
             return None;
@@ -1244,12 +1379,23 @@ pub struct BetaCalibration {
     pub time_error_rel: f64,
     /// True when |time_error_rel| ≤ the tolerance.
     pub converged: bool,
+    /// When not converged with a bracket: the relative trip-time errors at the two ends of the
+    /// final β bracket [β_lo, β_hi] (slower, faster). A bracket narrower than 1e-9 in ln(1+β)
+    /// whose ends are both outside the tolerance is a jump of the DP's trip time (the grid
+    /// optimum switches between two trajectories): no β gives the target time.
+    pub bracket_errors_rel: Option<(f64, f64)>,
+    /// The final bracket [β_lo, β_hi], g/s (None when no bracket was found).
+    pub bracket_gps: Option<(f64, f64)>,
 }
 
 /// Finds β so that the DP's trip time equals `target_time_s` within `rel_tol` (section 5.4,
-/// equal trip time). Trip time falls with β; the root is bracketed by doubling and then found
-/// by the Illinois variant of regula falsi on log(1 + β), falling back to bisection. Returns the
-/// solution at the β found.
+/// equal trip time). The trip time of a grid DP falls with β but is piecewise constant (the
+/// optimum switches between discrete trajectories), so the search is a safeguarded bracketing
+/// method: bracket the root by factors of 4 from `beta_start_gps`, then Illinois regula falsi
+/// on x = ln(1 + β), with a bisection step whenever two steps did not halve the bracket (a
+/// secant on a step function can stall), until the tolerance is met, the bracket has shrunk to
+/// 1e-9 in x (a jump: reported in [`BetaCalibration::bracket_errors_rel`]) or `max_iter` solves
+/// are used. Returns the solution closest to the target time.
 pub fn calibrate_beta(
     solver: &DpSolver<'_>,
     target_time_s: f64,
@@ -1264,14 +1410,22 @@ pub fn calibrate_beta(
         let err = if s.status == DpStatus::Solved { (s.trip_time_s - target_time_s) / target_time_s } else { f64::NAN };
         (s, err)
     };
-    let done = |s: DpSolution, err: f64, iters: usize| {
-        let cal = BetaCalibration { beta_gps: s.beta_gps, iterations: iters, time_error_rel: err, converged: err.abs() <= rel_tol };
+    let done = |s: DpSolution, err: f64, iters: usize, bracket: Option<((f64, f64), (f64, f64))>| {
+        let converged = err.abs() <= rel_tol;
+        let cal = BetaCalibration {
+            beta_gps: s.beta_gps,
+            iterations: iters,
+            time_error_rel: err,
+            converged,
+            bracket_errors_rel: bracket.filter(|_| !converged).map(|(l, h)| (l.1, h.1)),
+            bracket_gps: bracket.map(|(l, h)| (l.0, h.0)),
+        };
         (s, cal)
     };
     let b0 = beta_start_gps.max(1e-3);
     let (s0, e0) = eval(b0);
     if !e0.is_finite() || e0.abs() <= rel_tol {
-        return done(s0, e0, count.get());
+        return done(s0, e0, count.get(), None);
     }
     // Bracket: err(β) is decreasing; err > 0 means too slow → raise β.
     let x = |b: f64| b.ln_1p();
@@ -1285,13 +1439,13 @@ pub fn calibrate_beta(
             b *= 4.0;
             let (s, e) = eval(b);
             if !e.is_finite() {
-                return done(best.0, best.1, count.get());
+                return done(best.0, best.1, count.get(), None);
             }
             if e.abs() < best.1.abs() {
                 best = (s, e);
             }
             if e.abs() <= rel_tol {
-                return done(best.0, best.1, count.get());
+                return done(best.0, best.1, count.get(), None);
             }
             if e < 0.0 {
                 hi = (b, e);
@@ -1299,7 +1453,7 @@ pub fn calibrate_beta(
             }
             lo = (b, e);
             if count.get() >= max_iter || b > 1e6 {
-                return done(best.0, best.1, count.get());
+                return done(best.0, best.1, count.get(), None);
             }
         }
     } else {
@@ -1310,13 +1464,13 @@ pub fn calibrate_beta(
             let bb = if b < 1e-4 { 0.0 } else { b };
             let (s, e) = eval(bb);
             if !e.is_finite() {
-                return done(best.0, best.1, count.get());
+                return done(best.0, best.1, count.get(), None);
             }
             if e.abs() < best.1.abs() {
                 best = (s, e);
             }
             if e.abs() <= rel_tol {
-                return done(best.0, best.1, count.get());
+                return done(best.0, best.1, count.get(), None);
             }
             if e > 0.0 {
                 lo = (bb, e);
@@ -1324,19 +1478,28 @@ pub fn calibrate_beta(
             }
             hi = (bb, e);
             if count.get() >= max_iter || bb == 0.0 {
-                return done(best.0, best.1, count.get());
+                return done(best.0, best.1, count.get(), None);
             }
         }
     }
-    // Illinois regula falsi on x = ln(1+β).
+    // Safeguarded Illinois regula falsi on x = ln(1+β): lo is too slow (e > 0), hi too fast.
     let (mut flo, mut fhi) = (lo.1, hi.1);
     let mut side = 0i32;
+    let mut width_two_ago = f64::INFINITY;
+    let mut width_prev = f64::INFINITY;
     while count.get() < max_iter {
         let (xl, xh) = (x(lo.0), x(hi.0));
+        let width = (xh - xl).abs();
+        if width < 1e-9 {
+            break; // a jump of the trip time inside the bracket
+        }
         let mut xm = xl - flo * (xh - xl) / (fhi - flo);
-        if !xm.is_finite() || xm <= xl.min(xh) || xm >= xl.max(xh) || (xh - xl).abs() < 1e-12 {
+        let bisect = width > 0.5 * width_two_ago;
+        if bisect || !xm.is_finite() || xm <= xl.min(xh) || xm >= xl.max(xh) {
             xm = 0.5 * (xl + xh);
         }
+        width_two_ago = width_prev;
+        width_prev = width;
         let bm = bx(xm);
         let (s, e) = eval(bm);
         if !e.is_finite() {
@@ -1363,8 +1526,14 @@ pub fn calibrate_beta(
             }
             side = -1;
         }
+        if bisect {
+            // restart the Illinois weights from the true values after a bisection
+            flo = lo.1;
+            fhi = hi.1;
+            side = 0;
+        }
     }
-    done(best.0, best.1, count.get())
+    done(best.0, best.1, count.get(), Some((lo, hi)))
 }
 
 #[cfg(test)]
@@ -1486,8 +1655,10 @@ mod tests {
                 return None;
             }
             let grade = c.grade[k];
-            let w = p.engine_speed_radps(g, v);
-            let f = p.mass_kg() * p.mass_factor(g) * (vn * vn - v * v) / 20.0 - p.env_force_n(v, grade);
+            // operating point and F_env at the step's mean speed (see `drive_to`)
+            let vm = 0.5 * (v + vn);
+            let w = p.engine_speed_radps(g, vm);
+            let f = p.mass_kg() * p.mass_factor(g) * (vn * vn - v * v) / 20.0 - p.env_force_n(vm, grade);
             let t_d = p.drag_torque_nm(w);
             let f_coast = p.wheel_torque_nm(g, w, -t_d) / p.wheel_radius_m();
             let t = 20.0 / (v + vn);
@@ -1646,13 +1817,9 @@ mod tests {
         assert!((sol.trip_time_s - target).abs() <= 1e-3 * target);
         assert_eq!(cal.beta_gps, sol.beta_gps);
     }
-    /// The table 5.2 study on the full Urban Delivery cycle (long: run with `--ignored
-    /// --nocapture`); prints the savings table quoted in the README.
-    #[test]
-    #[ignore]
-    fn study_urban_delivery_table_5_2() {
-        use crate::corridor::{CorridorSettings, build_corridor};
-        use crate::cycle::ReferenceCycle;
+    /// The sample hd-time deceleration statistics (the CSV twin of
+    /// `sample-data/stats/deceleration_stats.parquet`, which this crate cannot read).
+    fn sample_stats() -> crate::stats::DecelTable {
         use crate::stats::{DecelBin, DecelTable};
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
         let text = std::fs::read_to_string(root.join("tests/cases/hd-time/expected/deceleration_stats.csv")).unwrap();
@@ -1665,7 +1832,91 @@ mod tests {
                 DecelBin { bin1: f[0].parse().unwrap(), bin2: f[1].parse().unwrap(), count: f[6].parse().unwrap(), dmu_mps2: f[7].parse().unwrap(), sigma_mps2: f[8].parse().unwrap_or(f64::NAN) }
             })
             .collect();
-        let table = DecelTable { bin_width_kmh: 5.0, top_kmh: 90.0, bins };
+        DecelTable { bin_width_kmh: 5.0, top_kmh: 90.0, bins }
+    }
+
+    /// The chapter 5 corridor of the whole VECTO Urban Delivery cycle, cut to [s0, s1].
+    fn urban_delivery_corridor(dv_kmh: f64, nsigma: f64, s0: f64, s1: f64) -> Corridor {
+        use crate::corridor::{CorridorSettings, build_corridor};
+        use crate::cycle::ReferenceCycle;
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+        let vehicle = Vehicle::load("thesis-ch5").unwrap();
+        let cycle = ReferenceCycle::from_vdri_file(&root.join("sample-data/cycles/vecto/UrbanDelivery.vdri")).unwrap();
+        let cs = CorridorSettings::chapter5(dv_kmh, nsigma).unwrap();
+        let c = build_corridor(&cycle, &sample_stats(), &vehicle.force, &cs).unwrap().corridor;
+        let keep: Vec<usize> = (0..c.len()).filter(|&i| c.s_m[i] >= s0 - 1e-9 && c.s_m[i] <= s1 + 1e-9).collect();
+        let pick = |v: &[f64]| keep.iter().map(|&i| v[i]).collect::<Vec<f64>>();
+        Corridor {
+            s_m: pick(&c.s_m),
+            v_ref_mps: pick(&c.v_ref_mps),
+            v_lo_mps: pick(&c.v_lo_mps),
+            v_hi_mps: pick(&c.v_hi_mps),
+            grade: pick(&c.grade),
+            alt_m: pick(&c.alt_m),
+            section: keep.iter().map(|&i| c.section[i]).collect(),
+        }
+    }
+
+    /// The launch model: the chapter 5 corridor from the 10 km/h start of Urban Delivery asks
+    /// for ≈ 21 km/h ten metres later, which no gear of the 800–2100 rpm `thesis-ch5` preset
+    /// spans with a closed clutch (the README's "infeasible at 1780 m"); with the slipping
+    /// clutch it solves, launches with slip and never leaves the corridor.
+    #[test]
+    fn launch_model_makes_the_ten_kmh_start_feasible() {
+        let p = pt();
+        let c = urban_delivery_corridor(1.0, 0.1, 0.0, 600.0);
+        let without = DpSolver::new(&c, &p, DpSettings { clutch_slip: false, ..Default::default() }).unwrap().solve();
+        assert!(matches!(without.status, DpStatus::Infeasible { .. }), "{:?}", without.status);
+        let with = DpSolver::new(&c, &p, DpSettings::default()).unwrap().solve();
+        assert_eq!(with.status, DpStatus::Solved);
+        assert!(with.distance_share(Mode::Launch) > 0.0, "the start needs the slipping clutch");
+        assert_inside(&c, &with);
+        // while slipping the engine runs at ω_min and the gearbox input at ≥ ω_idle
+        for p_ in with.trajectory.iter().filter(|q| q.mode == Mode::Launch) {
+            assert!((p_.engine_speed_radps - p.min_speed_radps()).abs() < 1e-9);
+            let w_in = p.engine_speed_radps(p_.gear as usize, p_.v_mps);
+            assert!(w_in < p.min_speed_radps() && (w_in >= p.idle_speed_radps() * (1.0 - 1e-9) || p_.gear == 1));
+            assert!(p_.flywheel_torque_nm >= 0.0);
+        }
+        let rel = (with.forward_cost() - with.dp_cost).abs() / with.dp_cost;
+        assert!(rel < 0.005, "forward {} dp {}", with.forward_cost(), with.dp_cost);
+    }
+
+    /// The forward simulator replaying the DP's stored controls (`sim::replay`, same
+    /// open-clutch gear change) reproduces the DP's fuel and trip time within 0.5 % on real
+    /// Urban Delivery stretches with stops, with and without neutral, and the DP trajectory
+    /// never leaves its corridor.
+    #[test]
+    fn forward_simulator_replay_matches_dp_fuel_on_urban_delivery() {
+        let vehicle = Vehicle::load("thesis-ch5").unwrap();
+        let p = vehicle.powertrain.clone().unwrap();
+        for (dv, ns, neutral, s0, s1) in [(1.0, 0.1, false, 0.0, 3300.0), (4.0, 1.0, true, 0.0, 3300.0), (4.0, 1.0, false, 9000.0, 12000.0)] {
+            let c = urban_delivery_corridor(dv, ns, s0, s1);
+            let sol = DpSolver::new(&c, &p, DpSettings { allow_neutral: neutral, ..Default::default() }).unwrap().solve();
+            assert_eq!(sol.status, DpStatus::Solved, "{dv} {ns} {neutral} {s0}..{s1}");
+            assert_inside(&c, &sol);
+            let (plan, controls) = sol.replay_plan();
+            let r = crate::sim::replay(&vehicle, &plan, &controls, &crate::sim::SimSettings::default()).unwrap();
+            assert_eq!(r.status, crate::sim::SimStatus::Completed);
+            let df = (r.totals.fuel_g - sol.fuel_g).abs() / sol.fuel_g;
+            let dt = (r.totals.time_s - sol.trip_time_s).abs() / sol.trip_time_s;
+            eprintln!("{dv} {ns} {neutral} {s0}..{s1}: dp fuel {:.2} g sim {:.2} g ({:.3} %), time {:.2} / {:.2} s, shifts {} / {}", sol.fuel_g, r.totals.fuel_g, 100.0 * df, sol.trip_time_s, r.totals.time_s, sol.gear_changes(), r.totals.n_gear_changes);
+            assert!(df < 0.005, "{dv} {ns} {neutral}: sim fuel {} vs dp {} ({df})", r.totals.fuel_g, sol.fuel_g);
+            assert!(dt < 0.005, "{dv} {ns} {neutral}: sim time {} vs dp {} ({dt})", r.totals.time_s, sol.trip_time_s);
+            assert!(r.totals.n_gear_changes >= sol.gear_changes(), "every DP gear change is replayed");
+            assert!(r.totals.energy_j.relative_residual() < 1e-9);
+        }
+    }
+
+    /// The table 5.2 study on the full Urban Delivery cycle (long: run with `--ignored
+    /// --nocapture`); prints the savings table quoted in the README.
+    #[test]
+    #[ignore]
+    fn study_urban_delivery_table_5_2() {
+        use crate::corridor::{CorridorSettings, build_corridor};
+        use crate::cycle::ReferenceCycle;
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+        let table = sample_stats();
         let vehicle = Vehicle::load("thesis-ch5").unwrap();
         let p = vehicle.powertrain.clone().unwrap();
         let cycle = ReferenceCycle::from_vdri_file(&root.join("sample-data/cycles/vecto/UrbanDelivery.vdri")).unwrap();
@@ -1683,7 +1934,7 @@ mod tests {
             let (sol, cal) = match &bench {
                 None => (solver.solve(), None),
                 Some(b) => {
-                    let (s, c) = calibrate_beta(&solver, b.trip_time_s, 1.0, 1e-3, 30);
+                    let (s, c) = calibrate_beta(&solver, b.trip_time_s, 1.0, 1e-3, 40);
                     (s, Some(c))
                 }
             };
@@ -1696,6 +1947,18 @@ mod tests {
                 }
             }
             let sav = bench.as_ref().map_or(0.0, |b| 100.0 * (1.0 - sol.fuel_g / b.fuel_g));
+            if sol.status == DpStatus::Solved {
+                let (plan, controls) = sol.replay_plan();
+                let r = crate::sim::replay(&vehicle, &plan, &controls, &crate::sim::SimSettings::default()).unwrap();
+                let l100 = sol.fuel_g / 1000.0 / p.fuel_density_kg_per_l / (sol.distance_m / 1e5);
+                eprintln!(
+                    "  l/100km {l100:.2}; replay fuel {:.1} g ({:+.3} %) time {:.1} s; calibration {:?}",
+                    r.totals.fuel_g,
+                    100.0 * (r.totals.fuel_g / sol.fuel_g - 1.0),
+                    r.totals.time_s,
+                    cal
+                );
+            }
             eprintln!(
                 "dv {dv} ns {ns} neutral {neutral}: {:?} fuel {:.1} g time {:.1} s beta {:.3} iters {} terr {:.4} % savings {:.2} % neutral {:.3} gearcoast {:.3} shifts {} dp {:.1} fwd {:.1} reopt {} states {} first solve {:.2} s total {el:.1} s",
                 sol.status, sol.fuel_g, sol.trip_time_s, sol.beta_gps, cal.as_ref().map_or(1, |c| c.iterations), 100.0 * cal.as_ref().map_or(0.0, |c| c.time_error_rel), sav,

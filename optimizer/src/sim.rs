@@ -41,7 +41,10 @@
 //! new gear is engaged with no fuel (T_fw = −T_d(ω), coasting with gear, brakes if the plan
 //! asks for less speed) until τ_g has elapsed (at the first node after). The engine speed jumps
 //! to the new gear's speed at the decision node (5.13 cost). Declutching to neutral is
-//! instantaneous; engaging gear 1 from standstill has no shift phase.
+//! instantaneous; engaging gear 1 from standstill has no shift phase. [`replay`] instead
+//! replays the DP's open-clutch gear change (5.1.5, 5.24; [`StepControl::OpenClutch`]): τ_g of
+//! rolling with zero flywheel torque, the engine held at its speed (fuel ṁ_f(ω_1, 0) for a
+//! downshift or from neutral, none for an upshift), then the clutch closes (5.13).
 //!
 //! # Reference driver ([`reference_plan`], [`GearRule`])
 //!
@@ -76,6 +79,21 @@ use crate::cycle::ReferenceCycle;
 use crate::stats::DecelTable;
 use crate::vehicle::{Powertrain, Vehicle};
 use serde::{Deserialize, Serialize};
+
+/// How a step of a replayed plan is driven ([`replay`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StepControl {
+    /// Follow the target speed in the planned gear, as [`simulate`] does.
+    Follow,
+    /// Part of a gear change with open clutch, the DP's model (thesis 5.1.5, 5.3.5, 5.24):
+    /// no flywheel torque, the vehicle rolls with c_m(γ_g = 0), brakes only above the target;
+    /// the engine is held at its speed ω_1 at the start of the change, with fuel ṁ_f(ω_1, 0)
+    /// for a downshift or when engaging from neutral and none for an upshift. The step's
+    /// planned gear is the gear being engaged; the clutch closes at the next `Follow` step,
+    /// where raising the engine speed to the new gear's is charged by 5.13.
+    OpenClutch,
+}
 
 /// A speed (and gear) plan over distance: the simulator steps from node to node.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -273,7 +291,8 @@ pub enum Mode {
     Gear,
     /// Gear 1 with the launch clutch slipping.
     Launch,
-    /// Within τ_g after engaging a gear: no fuel, coasting with gear.
+    /// Within τ_g after engaging a gear: no fuel, coasting with gear ([`simulate`]); or a
+    /// gear change with open clutch ([`replay`], [`StepControl::OpenClutch`]).
     Shift,
     /// Force-only vehicle (chapter 4 model).
     Force,
@@ -372,6 +391,28 @@ pub fn reference_plan(cycle: &ReferenceCycle, settings: &SimSettings) -> crate::
 
 /// Simulates `vehicle` following `plan` (see the module docs for the model and the balance).
 pub fn simulate(vehicle: &Vehicle, plan: &SpeedPlan, settings: &SimSettings) -> crate::Result<SimResult> {
+    simulate_impl(vehicle, plan, None, settings)
+}
+
+/// Replays stored controls, e.g. a DP solution (thesis 5.3.6): the plan's target speeds and
+/// gears (required) with, per node, how the step from it is driven (`controls`, one per plan
+/// node; see [`StepControl`]). Gear changes marked [`StepControl::OpenClutch`] follow the DP's
+/// open-clutch model instead of [`simulate`]'s coasting in the new gear; everything else
+/// (mean-speed evaluation, energy balance, launch clutch) is that of [`simulate`].
+pub fn replay(vehicle: &Vehicle, plan: &SpeedPlan, controls: &[StepControl], settings: &SimSettings) -> crate::Result<SimResult> {
+    if plan.gear.is_none() {
+        return Err(crate::Error::invalid("plan.gear", "a replay needs the planned gears"));
+    }
+    if controls.len() != plan.s_m.len() {
+        return Err(crate::Error::invalid("controls", format!("needs {} entries, has {}", plan.s_m.len(), controls.len())));
+    }
+    if vehicle.powertrain.is_none() {
+        return Err(crate::Error::invalid("vehicle", "a replay needs a powertrain"));
+    }
+    simulate_impl(vehicle, plan, Some(controls), settings)
+}
+
+fn simulate_impl(vehicle: &Vehicle, plan: &SpeedPlan, controls: Option<&[StepControl]>, settings: &SimSettings) -> crate::Result<SimResult> {
     settings.validate()?;
     let n = plan.s_m.len();
     if n < 2 || plan.v_mps.len() != n || plan.grade.len() != n || plan.stop_s.len() != n {
@@ -387,6 +428,7 @@ pub fn simulate(vehicle: &Vehicle, plan: &SpeedPlan, settings: &SimSettings) -> 
         }
     }
     let mut sim = Sim::new(vehicle, plan, settings);
+    sim.controls = controls;
     let status = sim.run();
     Ok(sim.finish(status))
 }
@@ -417,6 +459,11 @@ struct Sim<'a> {
     hold_gear: bool,
     deficit: f64,
     off_map_steps: usize,
+    /// Replayed step controls ([`replay`]).
+    controls: Option<&'a [StepControl]>,
+    /// In an open-clutch gear change: engine speed at its start and whether it is a downshift
+    /// (or from neutral).
+    open_clutch: Option<(f64, bool)>,
 }
 
 /// Below this target speed a vehicle that rolls out before the node creeps on to it, m/s.
@@ -481,6 +528,8 @@ impl<'a> Sim<'a> {
             v_prev: 0.0,
             deficit: 0.0,
             off_map_steps: 0,
+            controls: None,
+            open_clutch: None,
         }
     }
 
@@ -804,7 +853,38 @@ impl<'a> Sim<'a> {
         *near.last().unwrap_or(&feasible[0])
     }
 
+    /// A step of an open-clutch gear change ([`StepControl::OpenClutch`]).
+    fn open_clutch_step(&mut self, p: &'a Powertrain, k: usize, ds: f64, grade: f64, target: f64) -> (Step, Mode) {
+        let want = self.plan.gear.as_ref().map_or(self.gear, |g| g[k]);
+        if self.open_clutch.is_none() {
+            let down = self.gear == 0 || (want != 0 && want < self.gear);
+            self.open_clutch = Some((self.omega, down));
+            self.n_shifts += 1;
+            self.since_shift_s = 0.0;
+        }
+        self.gear = want;
+        self.shift_left_s = 0.0;
+        let (w1, down) = self.open_clutch.unwrap_or((self.omega, false));
+        let fuel = if down { fuel_at(p, w1, 0.0).0 } else { 0.0 };
+        let e_now = self.kinetic(self.v, self.omega);
+        let (m_eff, ie) = (self.m_eff(), p.engine_inertia_kgm2);
+        let mut v_s = 0.5 * (self.v + target);
+        let mut st = Step::default();
+        for _ in 0..3 {
+            let s = Step { mode_gear: want, omega_end: w1, fuel_gps: fuel, ..Step::default() };
+            st = self.finish_step(s, e_now, ds, grade, v_s, target, p.max_brake_force_n(), |v| 0.5 * m_eff * v * v + 0.5 * ie * w1 * w1, |e| {
+                (2.0 * (e - 0.5 * ie * w1 * w1).max(0.0) / m_eff).sqrt()
+            });
+            v_s = 0.5 * (self.v + st.v_next);
+        }
+        (st, Mode::Shift)
+    }
+
     fn powertrain_step(&mut self, p: &'a Powertrain, k: usize, ds: f64, grade: f64, target: f64) -> (Step, Mode) {
+        if self.controls.is_some_and(|c| c[k] == StepControl::OpenClutch) && self.v > 0.0 {
+            return self.open_clutch_step(p, k, ds, grade, target);
+        }
+        self.open_clutch = None;
         // a shift phase ends early if the vehicle rolls out below gear 1's launch speed
         if self.shift_left_s > 0.0 && self.v < Self::launch_speed(p) {
             self.shift_left_s = 0.0;

@@ -269,35 +269,17 @@ pub fn l_per_100km(fuel_g: f64, distance_m: f64, density_kg_per_l: f64) -> f64 {
 }
 
 /// Re-simulates a DP trajectory with the forward simulator (for the loss breakdown of figure
-/// 5.8 and the cross-check of the DP's fuel): nodes at the trajectory points, target speeds and
-/// gears from the DP (during a gear change the gear being engaged).
+/// 5.8 and the cross-check of the DP's fuel): [`corridor_optimizer::sim::replay`] of the DP's
+/// stored controls ([`DpSolution::replay_plan`]: nodes at the trajectory points, target speeds,
+/// gears, the DP's grades and its open-clutch gear changes).
 pub fn simulate_solution(
     vehicle: &corridor_optimizer::vehicle::Vehicle,
-    corridor: &Corridor,
+    _corridor: &Corridor,
     sol: &DpSolution,
 ) -> corridor_optimizer::Result<corridor_optimizer::sim::SimResult> {
-    use corridor_optimizer::sim::{SimSettings, SpeedPlan, simulate};
-    let pts = &sol.trajectory;
-    let n = pts.len();
-    let mut gear = vec![0usize; n];
-    let mut next_gear = pts.last().map_or(0, |p| p.gear as usize);
-    for i in (0..n).rev() {
-        if pts[i].mode == Mode::Shift {
-            gear[i] = next_gear;
-        } else {
-            gear[i] = pts[i].gear as usize;
-            next_gear = gear[i];
-        }
-    }
-    let grade = pts.iter().map(|p| interp(&corridor.s_m, &corridor.grade, p.s_m)).collect();
-    let plan = SpeedPlan {
-        s_m: pts.iter().map(|p| p.s_m).collect(),
-        v_mps: pts.iter().map(|p| p.v_mps).collect(),
-        grade,
-        stop_s: vec![0.0; n],
-        gear: Some(gear),
-    };
-    simulate(vehicle, &plan, &SimSettings::default())
+    use corridor_optimizer::sim::{SimSettings, replay};
+    let (plan, controls) = sol.replay_plan();
+    replay(vehicle, &plan, &controls, &SimSettings::default())
 }
 
 /// Linear interpolation of y(x) at `at` (clamped).

@@ -57,7 +57,7 @@ pub struct Args {
     #[arg(long, default_value_t = 0.1)]
     pub time_tol_pct: f64,
     /// Largest number of DP solves in one β search.
-    #[arg(long, default_value_t = 30)]
+    #[arg(long, default_value_t = 40)]
     pub max_beta_iter: usize,
     /// Optional TOML file with `DpSettings` fields (ds_m, dv_mps, beta_gps, allow_gear_coasting,
     /// allow_gear_change, max_gear_step, end_speed_mps, parallel); flags given explicitly

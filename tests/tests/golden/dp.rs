@@ -1,6 +1,5 @@
 //! Golden test of `corridor optimize dp` (thesis table 5.2) on a short cycle: 1340 m of the
-//! VECTO Urban Delivery cycle between two stops (`tests/cases/dp-short/README.md`; with the
-//! `thesis-ch5` preset the DP cannot follow a 10 km/h start, see the README DP section) with the
+//! VECTO Urban Delivery cycle between two stops (`tests/cases/dp-short/README.md`) with the
 //! sample-data statistics, all five table 5.2 scenarios. The savings table is compared as
 //! rounded CSV (solve times are left out: they are not reproducible). `GOLDEN_BLESS=1` rewrites
 //! `tests/cases/dp-short/expected/savings.csv`.
@@ -57,7 +56,7 @@ fn dp_savings_short_urban_delivery() {
         stop_speed_kmh: 10.0,
         accel_power_fraction: 0.6,
         time_tol_pct: 0.1,
-        max_beta_iter: 30,
+        max_beta_iter: 40,
         config: None,
         no_svg: false,
     };
