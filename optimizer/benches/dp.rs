@@ -49,8 +49,11 @@ pub fn decel_table() -> DecelTable {
 /// The chapter 5 corridor of Urban Delivery for (v∆, nΣ).
 pub fn urban_delivery_corridor(vehicle: &Vehicle, dv_kmh: f64, nsigma: f64) -> Corridor {
     let cycle = ReferenceCycle::from_vdri_file(&root().join("sample-data/cycles/vecto/UrbanDelivery.vdri")).expect("cycle");
-    let settings = CorridorSettings::chapter5(dv_kmh, nsigma).expect("settings");
-    build_corridor(&cycle, &decel_table(), &vehicle.force, &settings).expect("corridor").corridor
+    // as `corridor optimize dp`: the lower bound lowered where full power cannot follow it
+    let settings = CorridorSettings { repair_lower_bound: true, ..CorridorSettings::chapter5(dv_kmh, nsigma).expect("settings") };
+    let mut c = build_corridor(&cycle, &decel_table(), &vehicle.force, &settings).expect("corridor").corridor;
+    corridor_optimizer::dp::repair_lower_bound(&mut c, vehicle.powertrain.as_ref().expect("powertrain"), &DpSettings::default()).expect("repair");
+    c
 }
 
 pub fn bench(c: &mut Criterion) {
@@ -71,7 +74,7 @@ pub fn bench(c: &mut Criterion) {
             let bench = DpSolver::new(&corridors[0], &pt, DpSettings::default()).expect("valid").solve();
             for (k, &(_, _, neutral)) in scenarios.iter().enumerate().skip(1) {
                 let solver = DpSolver::new(&corridors[k], &pt, DpSettings { allow_neutral: neutral, ..Default::default() }).expect("valid");
-                std::hint::black_box(calibrate_beta(&solver, bench.trip_time_s, 1.0, 1e-3, 30));
+                std::hint::black_box(calibrate_beta(&solver, bench.trip_time_s, 1.0, 1e-3, 40));
             }
         })
     });

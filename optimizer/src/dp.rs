@@ -15,9 +15,28 @@
 //! speeds are the multiples of ∆v inside the corridor; where the corridor is narrower than ∆v
 //! and holds no multiple, as at a pinned stop speed, the single point (v_lo + v_hi)/2). The state
 //! is x_k = (v_k, g_k) (5.15) with g = 0 for neutral. The objective is Σ m_f,k + β t_k (5.17)
-//! with t_k = 2∆s/(v_k + v_k+1) (5.18). The chassis dynamics (5.1) are discretised by Euler
-//! forward in distance on kinetic energy: ½ m c_m (v_k+1² − v_k²) = ∆s (T_w/r_w + F_env(v_k, α_k)
-//! − F_b) with the engine at ω(g, v_k) during the step.
+//! with t_k = 2∆s/(v_k + v_k+1) (5.18). The chassis dynamics (5.1) are discretised in distance
+//! on kinetic energy: ½ m c_m (v_k+1² − v_k²) = ∆s (T_w/r_w + F_env(v̄, α_k) − F_b) with the
+//! operating point (engine speed for the fuel map and T_max, gearbox loss) and F_env at the
+//! step's mean speed v̄ = (v_k + v_k+1)/2 (for coasting one predictor-corrector pass). This
+//! departs from the thesis's Euler forward (everything at v_k) on purpose: with ω(v̄) the engine
+//! turns through exactly ∆θ = ω(v̄) t_k = ∆s γ_g γ_fd / r_w, so its work is T_fw ∆θ as in the
+//! forward simulator, while Euler forward under-counts the fuel of every acceleration by about
+//! ∆v/(2v) of the step (measured: the forward simulator replaying the DP then needed 2.2 % more
+//! fuel than the DP on the first 3.3 km of Urban Delivery; with v̄ the two agree within 0.3 %).
+//!
+//! # Launch model ([`DpSettings::clutch_slip`], not in the thesis)
+//!
+//! The thesis starts and stops at 10 km/h and treats lower speeds as out of scope (5.4). With
+//! the `thesis-ch5` preset (800–2100 rpm, first gears 13, 10, 9, 7, 5) no gear spans the
+//! chapter 5 lower bound after a stop (≈ 21 km/h ten metres after 10 km/h). As a real truck
+//! does, a gear may then be used below ω_min with the clutch slipping: the engine runs at ω_min,
+//! the flywheel torque (≥ 0: the faster engine drives the slower gearbox) reaches the wheels
+//! through the gear, fuel is ṁ_f(ω_min, T_fw) and c_m excludes the engine inertia. Allowed at
+//! vehicle speeds up to [`DpSettings::clutch_slip_max_mps`] (15 km/h) and with the gearbox
+//! input at least at ω_idle (gear 1: any speed). A slipping step that ends with the clutch
+//! closed is charged raising the engine from ω_min to the gear's speed by 5.13. The forward
+//! simulator's launch clutch (`sim`, mode `Launch`) is the same model.
 //!
 //! # Transitions (sections 5.3.2–5.3.5)
 //!
@@ -32,9 +51,16 @@
 //! * **gear change** (5.23, 5.24): τ_g of rolling with open clutch (zero flywheel torque,
 //!   c_m with γ_g = 0), starting at a stage and usually ending between stages n and n+1; the
 //!   cost-to-go there is the bilinear interpolation over position and speed of the four
-//!   surrounding values. Fuel is zero for an upshift and ṁ_f(ω_k, 0) τ_g for a downshift or
-//!   when engaging from neutral (ω_k = ω_idle), plus the rotational energy I_e(ω_2² − ω_1²)/2
-//!   converted to fuel with e = e_ideal γ_c (5.13). The target gear is any engaged gear other
+//!   surrounding values. Fuel is what 5.24 charges: zero for an upshift ("the decrease in
+//!   engine speed is used for overcoming the engine drag torque") and ṁ_f(ω_k, 0) τ_g for a
+//!   downshift or when engaging from neutral (ω_k = ω_idle), plus the rotational energy
+//!   I_e(ω_2² − ω_1²)/2 converted to fuel with e = e_ideal γ_c (5.13). (So an upshift is a free
+//!   second of coasting with open clutch and no engine drag; the thesis charges nothing for it,
+//!   and neither does this solver.) Overspeed braking applies at every stage passed and at the
+//!   end of the shift (not above the grid's upper bound there). Where the grids of stages n
+//!   and n+1 do not overlap at v_end (steep corridor before or after a stop) 5.23 has no value;
+//!   there the residual piece to stage n+1 is evaluated exactly (same-gear drive or brake to
+//!   every grid speed of n+1). The target gear is any engaged gear other
 //!   than the current one. A shift that ends before the next stage interpolates with the values
 //!   of its own stage k; there (and at any stage n the vehicle has already passed) only the
 //!   values *without* a further gear change are used, so the recursion stays explicit.
@@ -360,6 +386,8 @@ enum Control {
     None,
     /// Same gear to grid speed index at the next stage.
     Drive(u16),
+    /// Same gear at full torque (end speed off the grid, interpolated).
+    FullTorque,
     CoastNeutral,
     CoastGear,
     /// Gear change to this gear.
@@ -370,6 +398,7 @@ enum Control {
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Action {
     Drive { v_target: f64 },
+    FullTorque,
     CoastNeutral,
     CoastGear,
     Shift { to: usize },
@@ -722,24 +751,38 @@ impl<'a> DpSolver<'a> {
         self.drive_to(&ctx, v_target).ok()
     }
 
-    /// Same gear at full torque from v over d (used when an interpolated target asks for more).
+    /// Same gear at full torque T_max from v over d, operating point at the step's mean speed
+    /// (one predictor-corrector pass, as in `drive_to`). A transition of its own with the
+    /// cost-to-go interpolated at the end speed (as 5.22 does for coasting): where full power
+    /// only just holds the corridor (a long climb), same-gear transitions to grid speeds lose
+    /// up to ∆v per stage to rounding, which a narrow corridor cannot absorb.
     fn step_full_torque(&self, g: usize, v: f64, d: f64, grade: f64) -> Option<Step> {
-        let ep = self.engine_point(g, v)?;
-        let omega = ep.w_e;
-        let t_fw = self.pt.max_flywheel_torque_nm(omega);
-        let f = self.pt.wheel_torque_nm(g, ep.w_in, t_fw) / self.rw + self.pt.env_force_n(v, grade);
-        let v2 = v * v + 2.0 * d * f / (self.mass * self.cm_of(g, &ep));
-        if v2 <= 0.0 {
-            return None;
+        let ep0 = self.engine_point(g, v)?;
+        let m = self.mass * self.cm_of(g, &ep0);
+        let mut vm = v;
+        let mut out = None;
+        for _ in 0..2 {
+            let w_in = self.pt.engine_speed_radps(g, vm);
+            let w_e = if ep0.slip { ep0.w_e } else { w_in };
+            if !ep0.slip && !self.pt.gear_feasible(g, vm) {
+                return None;
+            }
+            let t_fw = self.pt.max_flywheel_torque_nm(w_e);
+            let f = self.pt.wheel_torque_nm(g, w_in, t_fw) / self.rw + self.pt.env_force_n(vm, grade);
+            let v2 = v * v + 2.0 * d * f / m;
+            if v2 <= 0.0 {
+                return None;
+            }
+            let v_end = v2.sqrt();
+            let ep_end = self.engine_point(g, v_end)?;
+            let rate = self.pt.fuel_rate_gps(w_e, t_fw)?;
+            let extra = if ep0.slip && !ep_end.slip { self.pt.gear_change_fuel_g(ep0.w_e, ep_end.w_e) } else { 0.0 };
+            let time_s = 2.0 * d / (v + v_end);
+            let mode = if ep0.slip { Mode::Launch } else { Mode::Drive };
+            out = Some(Step { fuel_g: rate * time_s + extra, time_s, v_end, omega: ep0.w_e, t_fw, brake_n: 0.0, mode });
+            vm = 0.5 * (v + v_end);
         }
-        let v_end = v2.sqrt();
-        if !self.usable(g, v_end) {
-            return None;
-        }
-        let rate = self.pt.fuel_rate_gps(omega, t_fw)?;
-        let time_s = 2.0 * d / (v + v_end);
-        let mode = if ep.slip { Mode::Launch } else { Mode::Drive };
-        Some(Step { fuel_g: rate * time_s, time_s, v_end, omega, t_fw, brake_n: 0.0, mode })
+        out
     }
 
     /// Coasting in neutral (`g = 0` result) or with gear `g` over d; brakes down to `v_top`
@@ -812,7 +855,19 @@ impl<'a> DpSolver<'a> {
                     return None;
                 }
                 let x = 0.5 * (v + v_end) * tau;
-                return Some(ShiftEnd { n: i, lambda: (x / st.d_m).clamp(0.0, 1.0), v_end, passes, pass_t, n_passes, brake_work_j });
+                let lambda = (x / st.d_m).clamp(0.0, 1.0);
+                // overspeed braking also at the end: not above the grid's upper bound there
+                let top = st.top(dv) + lambda * (self.stages[i + 1].top(dv) - st.top(dv));
+                let mut v_end = v_end;
+                if v_end > top + V_TOL && x > 0.0 {
+                    let w = 0.5 * m_eff * (v_end * v_end - top * top);
+                    if w / x > self.max_brake {
+                        return None;
+                    }
+                    brake_work_j += w;
+                    v_end = top;
+                }
+                return Some(ShiftEnd { n: i, lambda, v_end, passes, pass_t, n_passes, brake_work_j });
             }
             tau -= reach;
             let nx = &self.stages[i + 1];
@@ -881,17 +936,55 @@ impl<'a> DpSolver<'a> {
     }
 
     /// Bilinear cost-to-go at the end of a shift (5.23): no-shift values of stage n (already
-    /// passed) and full values of stage n+1.
-    fn interp_shift(&self, end: &ShiftEnd, to: usize, jns_n: &[f64], j_n1: &[f64]) -> Option<f64> {
+    /// passed) and full values of stage n+1, both at v_end.
+    ///
+    /// Where the corridor falls or rises steeply (a stop ahead or behind) the grids of stages n
+    /// and n+1 need not overlap, so no v_end lies in both and 5.23 has no value. There the
+    /// residual piece from the end of the shift to stage n+1 is evaluated exactly instead: a
+    /// same-gear transition (drive or brake) in the new gear to every grid speed of stage n+1
+    /// against J_n+1 — the transition the forward pass optimises there anyway.
+    fn interp_shift(&self, end: &ShiftEnd, to: usize, beta: f64, jns_n: &[f64], j_n1: &[f64]) -> Option<f64> {
         let lam = end.lambda;
-        let a = if lam < 1.0 - 1e-9 { Some(self.interp(&self.stages[end.n], jns_n, to, end.v_end)?) } else { None };
-        let b = if lam > 1e-9 { Some(self.interp(&self.stages[end.n + 1], j_n1, to, end.v_end)?) } else { None };
+        let (sa, sb) = (&self.stages[end.n], &self.stages[end.n + 1]);
+        let a = if lam < 1.0 - 1e-9 { self.interp(sa, jns_n, to, end.v_end) } else { None };
+        let b = if lam > 1e-9 { self.interp(sb, j_n1, to, end.v_end) } else { None };
         match (a, b) {
-            (Some(a), Some(b)) => Some((1.0 - lam) * a + lam * b),
-            (Some(a), None) => Some(a),
-            (None, Some(b)) => Some(b),
-            (None, None) => None,
+            (Some(a), Some(b)) => return Some((1.0 - lam) * a + lam * b),
+            (Some(a), None) if lam <= 1e-9 => return Some(a),
+            (None, Some(b)) if lam >= 1.0 - 1e-9 => return Some(b),
+            _ => {}
         }
+        if lam <= 1e-9 || lam >= 1.0 - 1e-9 {
+            return None;
+        }
+        // inside the corridor at the end of the shift (grid bounds interpolated linearly)
+        let dv = self.settings.dv_mps;
+        let lo_end = sa.v0 + lam * (sb.v0 - sa.v0);
+        let hi_end = sa.top(dv) + lam * (sb.top(dv) - sa.top(dv));
+        if end.v_end < lo_end - 1e-6 || end.v_end > hi_end + 1e-6 {
+            return None;
+        }
+        let d_res = (1.0 - lam) * sa.d_m;
+        let ctx = DriveCtx { use_table: false, ..self.drive_ctx(to, end.v_end, d_res, sa.grade)? };
+        let ng = self.ng();
+        let mut best: Option<f64> = None;
+        for jj in 0..sb.n {
+            let jn = j_n1[jj * ng + to];
+            if jn >= FEASIBLE_LIMIT {
+                continue;
+            }
+            match self.drive_to(&ctx, sb.v(jj, dv)) {
+                Ok(step) => {
+                    let c = step.fuel_g + beta * step.time_s + jn;
+                    if best.is_none_or(|b| c < b) {
+                        best = Some(c);
+                    }
+                }
+                Err(true) => break,
+                Err(false) => {}
+            }
+        }
+        best
     }
 
     // ---------------------------------------------------------------- Bellman at one state
@@ -923,6 +1016,16 @@ impl<'a> DpSolver<'a> {
                     }
                     Err(true) => break,
                     Err(false) => {}
+                }
+            }
+            if let Some(step) = self.step_full_torque(g, v, d, st.grade) {
+                if step.v_end <= top + V_TOL {
+                    if let Some(jn) = self.interp(nx, j_next, g, step.v_end) {
+                        let c = step.fuel_g + beta * step.time_s + jn;
+                        if c < best.0 {
+                            best = (c, Control::FullTorque);
+                        }
+                    }
                 }
             }
             if self.settings.allow_gear_coasting {
@@ -957,7 +1060,7 @@ impl<'a> DpSolver<'a> {
         }
         for to in 1..=self.n_gears {
             let Some(fuel) = self.shift_fuel_g(g, v, to, end.v_end) else { continue };
-            let Some(jn) = self.interp_shift(end, to, t.jns_n, t.j_n1) else { continue };
+            let Some(jn) = self.interp_shift(end, to, beta, t.jns_n, t.j_n1) else { continue };
             let c = fuel + beta * self.tau + jn;
             if c < best.0 {
                 best = (c, Control::Shift(to as u8));
@@ -1055,6 +1158,7 @@ impl<'a> DpSolver<'a> {
             match c {
                 Control::None => None,
                 Control::Drive(jj) => Some(Action::Drive { v_target: nx.v(jj as usize, dv) }),
+                Control::FullTorque => Some(Action::FullTorque),
                 Control::CoastNeutral => Some(Action::CoastNeutral),
                 Control::CoastGear => Some(Action::CoastGear),
                 Control::Shift(to) => Some(Action::Shift { to: to as usize }),
@@ -1104,6 +1208,7 @@ impl<'a> DpSolver<'a> {
                 };
                 (step, g)
             }
+            Action::FullTorque => (self.step_full_torque(g, v, d, st.grade)?, g),
             Action::CoastGear => (self.step_coast(false, g, v, d, st.grade, top)?, g),
             Action::CoastNeutral => (self.step_coast(true, g, v, d, st.grade, top)?, 0),
             Action::Shift { .. } => return None,
@@ -1137,6 +1242,9 @@ impl<'a> DpSolver<'a> {
                 let jn = t.j[k + 1][jj * self.ng() + g];
                 consider(step, (jn < FEASIBLE_LIMIT).then_some(jn));
             }
+            let step = self.apply(k, v, g, d, Action::FullTorque);
+            let jn = step.and_then(|(s, _)| self.interp(nx, &t.j[k + 1], g, s.v_end));
+            consider(step, jn);
             if self.settings.allow_gear_coasting {
                 let step = self.apply(k, v, g, d, Action::CoastGear);
                 let jn = step.and_then(|(s, _)| self.interp(nx, &t.j[k + 1], g, s.v_end));
@@ -1209,7 +1317,29 @@ impl<'a> DpSolver<'a> {
             let d = self.stages[k + 1].s_m - s;
             // A residual piece (after a gear change ending between stages) is no stored state:
             // its transition is optimised at the actual state against J_k+1.
-            let action = if residual { None } else { self.lookup(k, v, g, &t.u[k]) };
+            let mut action = if residual { None } else { self.lookup(k, v, g, &t.u[k]) };
+            // A non-shift control that cannot be applied at the actual state, with no other
+            // non-shift transition either (e.g. coasting in neutral into a stop): a gear change
+            // at the actual state, against the stored tables.
+            let mut pre: Option<(Step, usize)> = None;
+            if !matches!(action, Some(Action::Shift { .. })) {
+                pre = match action {
+                    Some(a @ (Action::Drive { .. } | Action::FullTorque | Action::CoastGear | Action::CoastNeutral)) => self.apply(k, v, g, d, a),
+                    _ => None,
+                };
+                if pre.is_none() {
+                    sol.n_reoptimised += usize::from(!residual);
+                    pre = self.reoptimise(k, v, g, d, beta, t);
+                }
+                if pre.is_none() && !residual {
+                    if let Some(end) = self.shift_end(k, v) {
+                        let tabs = ShiftTables { jns_n: &t.jns[end.n], j_n1: &t.j[end.n + 1] };
+                        if let (_, Control::Shift(to)) = self.best_shift(v, g, &end, beta, &tabs) {
+                            action = Some(Action::Shift { to: to as usize });
+                        }
+                    }
+                }
+            }
             if let (Some(Action::Shift { to }), false) = (action, residual) {
                 let end = self.shift_end(k, v);
                 let fuel_shift = end.and_then(|e| self.shift_fuel_g(g, v, to, e.v_end));
@@ -1240,11 +1370,7 @@ impl<'a> DpSolver<'a> {
                     continue;
                 }
             }
-            let applied = match action {
-                Some(a @ (Action::Drive { .. } | Action::CoastGear | Action::CoastNeutral)) => self.apply(k, v, g, d, a),
-                _ => None,
-            };
-            let applied = match applied {
+            let applied = match pre {
                 Some(x) => Some(x),
                 None => {
                     sol.n_reoptimised += usize::from(!residual);
@@ -1252,6 +1378,17 @@ impl<'a> DpSolver<'a> {
                 }
             };
             let Some((step, g_next)) = applied else {
+                if residual && d < 1.0 {
+                    // A shift that ended a few decimetres before stage k+1 off its grid: no
+                    // transition reaches a grid speed over so short a distance (the backward
+                    // pass interpolated there, 5.23). Roll on to the stage at constant speed.
+                    time += d / v;
+                    k += 1;
+                    s = self.stages[k].s_m;
+                    residual = false;
+                    sol.n_reoptimised += 1;
+                    continue;
+                }
                 sol.status = DpStatus::Infeasible { at_s_m: s };
                 break;
             };
@@ -1366,6 +1503,33 @@ impl FuelTable {
 struct ShiftTables<'t> {
     jns_n: &'t [f64],
     j_n1: &'t [f64],
+}
+
+/// Lowers the corridor's lower bound where this powertrain at full torque (best usable gear,
+/// closed or slipping clutch, c_m and gearbox losses included) cannot follow it from the lower
+/// bound of the previous point: v_lo(s_k+1) ≤ full-torque step from v_lo(s_k) − ∆v (one grid
+/// step of margin, since the DP's grid starts at the first multiple of ∆v above v_lo). The builder's
+/// `repair_lower_bound` does the same with the point-mass model at P_max, which knows neither
+/// the gearbox losses nor c_m; on the 4.3 % climb of Urban Delivery at 84 km/h (≈ 330 kW of
+/// road load for the 250 kW truck, ≈ 245 kW at the wheels) its envelope is still out of reach.
+/// Stop points (v_lo = v_hi) are left alone. Returns the number of points lowered.
+pub fn repair_lower_bound(corridor: &mut Corridor, powertrain: &Powertrain, settings: &DpSettings) -> crate::Result<usize> {
+    let solver = DpSolver::new(corridor, powertrain, DpSettings { fuel_table_points: 0, ..settings.clone() })?;
+    let mut n = 0;
+    for k in 0..corridor.len().saturating_sub(1) {
+        let (v, d, grade) = (corridor.v_lo_mps[k], corridor.s_m[k + 1] - corridor.s_m[k], corridor.grade[k]);
+        if corridor.v_lo_mps[k + 1] >= corridor.v_hi_mps[k + 1] - V_TOL {
+            continue;
+        }
+        let reach = (1..=solver.n_gears).filter_map(|g| solver.step_full_torque(g, v, d, grade)).map(|st| st.v_end).fold(f64::NAN, f64::max);
+        // one grid step of margin: the DP's grid starts at the first multiple of ∆v above v_lo
+        let reach = reach - settings.dv_mps;
+        if reach.is_finite() && corridor.v_lo_mps[k + 1] > reach {
+            corridor.v_lo_mps[k + 1] = reach.min(corridor.v_hi_mps[k + 1]).max(0.05);
+            n += 1;
+        }
+    }
+    Ok(n)
 }
 
 /// Outcome of [`calibrate_beta`].
@@ -1811,12 +1975,48 @@ mod tests {
         let slow = solver.solve_with_beta(0.0).trip_time_s;
         let fast = solver.solve_with_beta(50.0).trip_time_s;
         assert!(fast < slow);
-        let target = 0.6 * slow + 0.4 * fast;
+        // A target the DP attains exactly (its trip time is piecewise constant in β, so an
+        // arbitrary time between `slow` and `fast` may sit in a jump; that case is reported, see
+        // `beta_calibration_reports_a_jump`).
+        let target = solver.solve_with_beta(6.0).trip_time_s;
+        assert!(target < slow && target > fast);
         let (sol, cal) = calibrate_beta(&solver, target, 1.0, 1e-3, 40);
         assert!(cal.converged, "{cal:?}");
         assert!((sol.trip_time_s - target).abs() <= 1e-3 * target);
         assert_eq!(cal.beta_gps, sol.beta_gps);
     }
+
+    /// A target between two trip times the DP can produce (midway across a jump of its
+    /// piecewise-constant time(β)) cannot be met: the search must say so with a bracket
+    /// narrowed onto the jump, never claim convergence.
+    #[test]
+    fn beta_calibration_reports_a_jump() {
+        let p = pt();
+        let c = hilly(1500.0);
+        let solver = DpSolver::new(&c, &p, DpSettings { allow_neutral: true, ..Default::default() }).unwrap();
+        let (t1, t2) = (solver.solve_with_beta(1.0).trip_time_s, solver.solve_with_beta(1.0 + 1e-7).trip_time_s);
+        // find a jump by bisection between β = 0 and 50 on the time
+        let (mut lo, mut hi) = (0.0f64, 50.0f64);
+        let (tl, th) = (solver.solve_with_beta(lo).trip_time_s, solver.solve_with_beta(hi).trip_time_s);
+        let mid_t = 0.5 * (tl + th);
+        for _ in 0..60 {
+            let m = 0.5 * (lo + hi);
+            if solver.solve_with_beta(m).trip_time_s > mid_t { lo = m } else { hi = m }
+            if hi - lo < 1e-9 { break; }
+        }
+        let (ta, tb) = (solver.solve_with_beta(lo).trip_time_s, solver.solve_with_beta(hi).trip_time_s);
+        let _ = (t1, t2);
+        let target = 0.5 * (ta + tb);
+        let tol = 0.25 * (ta - tb) / target;
+        if tol <= 1e-12 {
+            return; // no jump found (time continuous to 1e-9 in β): nothing to test
+        }
+        let (_, cal) = calibrate_beta(&solver, target, 1.0, tol, 80);
+        assert!(!cal.converged, "{cal:?}");
+        let (el, eh) = cal.bracket_errors_rel.expect("a bracket onto the jump");
+        assert!(el > tol && eh < -tol, "{cal:?}");
+    }
+
     /// The sample hd-time deceleration statistics (the CSV twin of
     /// `sample-data/stats/deceleration_stats.parquet`, which this crate cannot read).
     fn sample_stats() -> crate::stats::DecelTable {
@@ -1842,8 +2042,10 @@ mod tests {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
         let vehicle = Vehicle::load("thesis-ch5").unwrap();
         let cycle = ReferenceCycle::from_vdri_file(&root.join("sample-data/cycles/vecto/UrbanDelivery.vdri")).unwrap();
-        let cs = CorridorSettings::chapter5(dv_kmh, nsigma).unwrap();
-        let c = build_corridor(&cycle, &sample_stats(), &vehicle.force, &cs).unwrap().corridor;
+        // as the study: the lower bound lowered where full power cannot follow it
+        let cs = CorridorSettings { repair_lower_bound: true, ..CorridorSettings::chapter5(dv_kmh, nsigma).unwrap() };
+        let mut c = build_corridor(&cycle, &sample_stats(), &vehicle.force, &cs).unwrap().corridor;
+        repair_lower_bound(&mut c, vehicle.powertrain.as_ref().unwrap(), &DpSettings::default()).unwrap();
         let keep: Vec<usize> = (0..c.len()).filter(|&i| c.s_m[i] >= s0 - 1e-9 && c.s_m[i] <= s1 + 1e-9).collect();
         let pick = |v: &[f64]| keep.iter().map(|&i| v[i]).collect::<Vec<f64>>();
         Corridor {
@@ -1908,6 +2110,29 @@ mod tests {
         }
     }
 
+    /// Diagnostic (prints): which sub-stretches after the stop at 4070 m are feasible.
+    #[test]
+    #[ignore]
+    fn diag_stop_4070() {
+        let p = pt();
+        let v = 23.3;
+        for g in 9..=14 {
+            let w = p.engine_speed_radps(g, v);
+            let t = p.max_flywheel_torque_nm(w);
+            eprintln!("gear {g}: {:.0} rpm T_max {t:.0} N m wheel power {:.1} kW feasible {}", w * 60.0 / 6.2832, p.wheel_torque_nm(g, w, t) / p.wheel_radius_m() * v / 1000.0, p.gear_feasible(g, v));
+        }
+        eprintln!("F_env at 4.29 %: {:.0} N ({:.1} kW)", p.env_force_n(v, 0.0429), p.env_force_n(v, 0.0429) * v / 1000.0);
+        for (a, b) in [(24500.0, 25500.0), (24800.0, 25200.0), (24900.0, 25000.0), (24920.0, 25100.0), (24700.0, 24930.0)] {
+            let c = urban_delivery_corridor(1.0, 0.1, a, b);
+            let sol = DpSolver::new(&c, &p, DpSettings::default()).unwrap().solve();
+            eprintln!("{a}..{b}: {:?}", sol.status);
+        }
+        let c = urban_delivery_corridor(1.0, 0.1, 24600.0, 25000.0);
+        for i in 0..c.len() {
+            eprintln!("  s {} lo {:.3} hi {:.3} grade {:.4}", c.s_m[i], c.v_lo_mps[i], c.v_hi_mps[i], c.grade[i]);
+        }
+    }
+
     /// The table 5.2 study on the full Urban Delivery cycle (long: run with `--ignored
     /// --nocapture`); prints the savings table quoted in the README.
     #[test]
@@ -1927,8 +2152,10 @@ mod tests {
             // DP_STOP_KMH overrides the chapter 5 stop speed of 10 km/h (see README: with the
             // thesis-ch5 preset's 2100 rpm limit no gear spans the 10 km/h starts and stops).
             let stop = std::env::var("DP_STOP_KMH").ok().and_then(|v| v.parse().ok()).unwrap_or(10.0);
-            let cs = CorridorSettings { stop_speed_kmh: stop, ..CorridorSettings::chapter5(dv, ns).unwrap() };
-            let c = build_corridor(&cycle, &table, &vehicle.force, &cs).unwrap().corridor;
+            let cs = CorridorSettings { stop_speed_kmh: stop, repair_lower_bound: true, ..CorridorSettings::chapter5(dv, ns).unwrap() };
+            let mut c = build_corridor(&cycle, &table, &vehicle.force, &cs).unwrap().corridor;
+            let nrep = repair_lower_bound(&mut c, &p, &DpSettings::default()).unwrap();
+            eprintln!("  lower bound repaired at {nrep} points");
             let solver = DpSolver::new(&c, &p, DpSettings { allow_neutral: neutral, ..Default::default() }).unwrap();
             let t0 = std::time::Instant::now();
             let (sol, cal) = match &bench {

@@ -162,6 +162,12 @@ pub struct StudySettings {
     pub stop_speed_kmh: f64,
     /// Chapter 5 fraction of maximum power for the lower bound after a rise.
     pub accel_power_fraction: f64,
+    /// Lower the corridor's lower bound where even full power cannot follow it (the
+    /// builder's `repair_lower_bound` with the point-mass model, then
+    /// `corridor_optimizer::dp::repair_lower_bound` with the powertrain; Urban Delivery asks
+    /// 84 km/h on a 4.3 % climb at 24.9 km, ≈ 330 kW for the 26 t truck of 250 kW).
+    #[serde(default)]
+    pub repair_lower_bound: bool,
 }
 
 /// Result of one scenario.
@@ -195,6 +201,7 @@ pub fn scenario_corridor(inp: &StudyInputs<'_>, sc: &Scenario, st: &StudySetting
         accel_power_fraction: st.accel_power_fraction,
         stop_speed_kmh: st.stop_speed_kmh,
         ds_m: st.dp.ds_m,
+        repair_lower_bound: st.repair_lower_bound,
         ..CorridorSettings::default()
     };
     Ok(build_corridor(inp.cycle, inp.stats, &inp.vehicle.force, &cs)?)
@@ -216,7 +223,10 @@ pub fn run_study(inp: &StudyInputs<'_>, st: &StudySettings, mut progress: impl F
     let mut bench_fuel = f64::NAN;
     for sc in order {
         let build = scenario_corridor(inp, &sc, st)?;
-        let corridor = build.corridor;
+        let mut corridor = build.corridor;
+        if st.repair_lower_bound {
+            corridor_optimizer::dp::repair_lower_bound(&mut corridor, pt, &st.dp)?;
+        }
         let dps = DpSettings { allow_neutral: sc.neutral, ..st.dp.clone() };
         let solver = DpSolver::new(&corridor, pt, dps)?;
         let t0 = std::time::Instant::now();

@@ -53,6 +53,11 @@ pub struct Args {
     /// Fraction of maximum power for the lower bound after a rise (thesis chapter 5: 0.6).
     #[arg(long, default_value_t = 0.6)]
     pub accel_power_fraction: f64,
+    /// Keep the chapter 5 lower bound where even full power cannot follow it (by default it is
+    /// lowered to the full-power envelope there, the corridor builder's `repair_lower_bound`:
+    /// Urban Delivery asks 84 km/h on a 4.3 % climb, ≈ 335 kW for the 250 kW truck).
+    #[arg(long)]
+    pub no_repair_lower_bound: bool,
     /// Equal trip time tolerance, % (issue: 0.1).
     #[arg(long, default_value_t = 0.1)]
     pub time_tol_pct: f64,
@@ -109,6 +114,7 @@ pub fn run(a: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
         max_beta_iter: a.max_beta_iter.max(1),
         stop_speed_kmh: a.stop_speed_kmh,
         accel_power_fraction: a.accel_power_fraction,
+        repair_lower_bound: !a.no_repair_lower_bound,
     };
     let cycle = crate::cycle::read_reference_cycle(&a.cycle)?;
     let stats = crate::corridor::read_decel_stats(&a.stats)?;
@@ -294,14 +300,15 @@ pub fn savings_markdown(cycle: &str, vehicle: &str, st: &StudySettings, rows: &[
     let _ = writeln!(md, "# DP fuel savings at equal trip time — {cycle}, {vehicle}\n");
     let _ = writeln!(
         md,
-        "Thesis chapter 5, table 5.2. Grid ∆s = {} m, ∆v = {} m/s; benchmark {} with β = {} g/s; other rows with β from a root search on the trip time (tolerance {} %). Stops at {} km/h, lower bound after rises at {:.0} % power.\n",
+        "Thesis chapter 5, table 5.2. Grid ∆s = {} m, ∆v = {} m/s; benchmark {} with β = {} g/s; other rows with β from a root search on the trip time (tolerance {} %). Stops at {} km/h, lower bound after rises at {:.0} % power{}.\n",
         st.dp.ds_m,
         st.dp.dv_mps,
         st.benchmark.label(),
         st.dp.beta_gps,
         100.0 * st.time_rel_tol,
         st.stop_speed_kmh,
-        100.0 * st.accel_power_fraction
+        100.0 * st.accel_power_fraction,
+        if st.repair_lower_bound { ", lowered to the full-power envelope where full power cannot follow it" } else { "" }
     );
     let _ = writeln!(md, "| v∆ km/h | nΣ | neutral | status | fuel g | l/100 km | trip time s | time err % | β g/s | β solves | savings % | thesis % | neutral share | gear-coast share | gear changes | solve s |");
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");

@@ -55,6 +55,7 @@ fn dp_savings_short_urban_delivery() {
         dv_mps: 0.1,
         stop_speed_kmh: 10.0,
         accel_power_fraction: 0.6,
+        no_repair_lower_bound: false,
         time_tol_pct: 0.1,
         max_beta_iter: 40,
         config: None,
