@@ -648,7 +648,7 @@ impl<'a> DpSolver<'a> {
         }
         let w = self.pt.engine_speed_radps(g, v);
         if self.pt.gear_feasible(g, v) {
-            return Some(EnginePoint { w_e: w, w_in: w, slip: false });
+            return Some(EnginePoint { w_e: w, slip: false });
         }
         let w_min = self.pt.min_speed_radps();
         if self.settings.clutch_slip
@@ -656,7 +656,7 @@ impl<'a> DpSolver<'a> {
             && w < w_min
             && (g == 1 || w >= self.pt.idle_speed_radps() * (1.0 - 1e-9))
         {
-            return Some(EnginePoint { w_e: w_min, w_in: w, slip: true });
+            return Some(EnginePoint { w_e: w_min, slip: true });
         }
         None
     }
@@ -1417,10 +1417,9 @@ impl<'a> DpSolver<'a> {
 /// Operating point of an engaged gear (see [`DpSolver::engine_point`]).
 #[derive(Debug, Clone, Copy)]
 struct EnginePoint {
-    /// Engine speed, rad/s.
+    /// Engine speed, rad/s (ω_min while the clutch slips; the gearbox input turns at
+    /// v γ_g γ_fd / r_w).
     w_e: f64,
-    /// Gearbox input speed, rad/s (= w_e unless the clutch slips).
-    w_in: f64,
     slip: bool,
 }
 
@@ -2130,6 +2129,26 @@ mod tests {
         let c = urban_delivery_corridor(1.0, 0.1, 24600.0, 25000.0);
         for i in 0..c.len() {
             eprintln!("  s {} lo {:.3} hi {:.3} grade {:.4}", c.s_m[i], c.v_lo_mps[i], c.v_hi_mps[i], c.grade[i]);
+        }
+    }
+
+    /// Grid convergence on the whole Urban Delivery cycle (long: `--ignored --nocapture`):
+    /// halving ∆v and ∆s at a fixed β; prints the fuel and time change quoted in the README.
+    #[test]
+    #[ignore]
+    fn grid_convergence_urban_delivery() {
+        let p = pt();
+        for (dv, ns, neutral) in [(1.0, 0.1, false), (4.0, 1.0, true)] {
+            let c = urban_delivery_corridor(dv, ns, 0.0, 1e9);
+            let base = DpSettings { allow_neutral: neutral, ..Default::default() };
+            let fine = DpSettings { ds_m: 5.0, dv_mps: 0.05, ..base.clone() };
+            let a = DpSolver::new(&c, &p, base).unwrap().solve();
+            let b = DpSolver::new(&c, &p, fine).unwrap().solve();
+            eprintln!(
+                "grid {dv} {ns} {neutral}: 10 m/0.1 m/s {:?} {:.1} g {:.1} s ({:.1} s solve); 5 m/0.05 m/s {:?} {:.1} g {:.1} s ({:.1} s solve): fuel {:+.3} % time {:+.3} %",
+                a.status, a.fuel_g, a.trip_time_s, a.solve_time_s, b.status, b.fuel_g, b.trip_time_s, b.solve_time_s,
+                100.0 * (a.fuel_g / b.fuel_g - 1.0), 100.0 * (a.trip_time_s / b.trip_time_s - 1.0)
+            );
         }
     }
 
