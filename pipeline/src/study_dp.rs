@@ -162,6 +162,12 @@ pub struct StudySettings {
     pub stop_speed_kmh: f64,
     /// Chapter 5 fraction of maximum power for the lower bound after a rise.
     pub accel_power_fraction: f64,
+    /// Lower the corridor's lower bound where even full power cannot follow it (the
+    /// builder's `repair_lower_bound` with the point-mass model, then
+    /// `corridor_optimizer::dp::repair_lower_bound` with the powertrain; Urban Delivery asks
+    /// 84 km/h on a 4.3 % climb at 24.9 km, ≈ 330 kW for the 26 t truck of 250 kW).
+    #[serde(default)]
+    pub repair_lower_bound: bool,
 }
 
 /// Result of one scenario.
@@ -195,6 +201,7 @@ pub fn scenario_corridor(inp: &StudyInputs<'_>, sc: &Scenario, st: &StudySetting
         accel_power_fraction: st.accel_power_fraction,
         stop_speed_kmh: st.stop_speed_kmh,
         ds_m: st.dp.ds_m,
+        repair_lower_bound: st.repair_lower_bound,
         ..CorridorSettings::default()
     };
     Ok(build_corridor(inp.cycle, inp.stats, &inp.vehicle.force, &cs)?)
@@ -216,7 +223,10 @@ pub fn run_study(inp: &StudyInputs<'_>, st: &StudySettings, mut progress: impl F
     let mut bench_fuel = f64::NAN;
     for sc in order {
         let build = scenario_corridor(inp, &sc, st)?;
-        let corridor = build.corridor;
+        let mut corridor = build.corridor;
+        if st.repair_lower_bound {
+            corridor_optimizer::dp::repair_lower_bound(&mut corridor, pt, &st.dp)?;
+        }
         let dps = DpSettings { allow_neutral: sc.neutral, ..st.dp.clone() };
         let solver = DpSolver::new(&corridor, pt, dps)?;
         let t0 = std::time::Instant::now();
@@ -269,35 +279,17 @@ pub fn l_per_100km(fuel_g: f64, distance_m: f64, density_kg_per_l: f64) -> f64 {
 }
 
 /// Re-simulates a DP trajectory with the forward simulator (for the loss breakdown of figure
-/// 5.8 and the cross-check of the DP's fuel): nodes at the trajectory points, target speeds and
-/// gears from the DP (during a gear change the gear being engaged).
+/// 5.8 and the cross-check of the DP's fuel): [`corridor_optimizer::sim::replay`] of the DP's
+/// stored controls ([`DpSolution::replay_plan`]: nodes at the trajectory points, target speeds,
+/// gears, the DP's grades and its open-clutch gear changes).
 pub fn simulate_solution(
     vehicle: &corridor_optimizer::vehicle::Vehicle,
-    corridor: &Corridor,
+    _corridor: &Corridor,
     sol: &DpSolution,
 ) -> corridor_optimizer::Result<corridor_optimizer::sim::SimResult> {
-    use corridor_optimizer::sim::{SimSettings, SpeedPlan, simulate};
-    let pts = &sol.trajectory;
-    let n = pts.len();
-    let mut gear = vec![0usize; n];
-    let mut next_gear = pts.last().map_or(0, |p| p.gear as usize);
-    for i in (0..n).rev() {
-        if pts[i].mode == Mode::Shift {
-            gear[i] = next_gear;
-        } else {
-            gear[i] = pts[i].gear as usize;
-            next_gear = gear[i];
-        }
-    }
-    let grade = pts.iter().map(|p| interp(&corridor.s_m, &corridor.grade, p.s_m)).collect();
-    let plan = SpeedPlan {
-        s_m: pts.iter().map(|p| p.s_m).collect(),
-        v_mps: pts.iter().map(|p| p.v_mps).collect(),
-        grade,
-        stop_s: vec![0.0; n],
-        gear: Some(gear),
-    };
-    simulate(vehicle, &plan, &SimSettings::default())
+    use corridor_optimizer::sim::{SimSettings, replay};
+    let (plan, controls) = sol.replay_plan();
+    replay(vehicle, &plan, &controls, &SimSettings::default())
 }
 
 /// Linear interpolation of y(x) at `at` (clamped).
