@@ -14,7 +14,9 @@
 //!
 //! # Look-ahead controller (6.10)
 //!
-//! On pre-computed sections: neutral, or full power (T_fw = T_max(ω)). Elsewhere the tractive
+//! On pre-computed sections: neutral (down to `v_min_kmh`, then tracking), or full power
+//! (T_fw = T_max(ω)) except within the brake band of the limit, where it tracks (holds the
+//! speed) instead of driving full power against the brake. Elsewhere the tractive
 //! force is F = K_p v_err + K_t s_err + F_env(s, v) — equation 6.10 multiplied by the
 //! fuel-to-force ratio r_FF = 40, so K_p = 50 · 40 = 2000 N per km/h, K_t = 1 · 40 = 40 N/m —
 //! with v_err = v_ref(s) − v in km/h and s_err the distance to the goal position at the current
@@ -410,6 +412,8 @@ impl Driver for Lookahead<'_> {
             return match sec.kind {
                 SectionKind::Neutral if v >= kmh_to_mps(self.set.v_min_kmh) => Cmd::Neutral,
                 SectionKind::Neutral => self.track(tr, s, v, t, grade),
+                // full power against the brake wastes fuel: at the brake band, hold the speed
+                SectionKind::FullPower if v >= self.brake_above_mps() => self.track(tr, s, v, t, grade),
                 SectionKind::FullPower => Cmd::FullPower,
             };
         }

@@ -35,15 +35,31 @@
 //!    forward profile; each gear change sets the tractive force to zero for `shift_pause_s`
 //!    (2 s, the benchmark's 0.5 s ramp down + 1 s synchronisation + 0.5 s ramp up).
 //! 7. Overlaps: sections of the same kind that overlap are recomputed as one hill spanning
-//!    both; a neutral and a full-power section that overlap keep the one that deviates more
-//!    from v.
-//! 8. Trip time T over the profile (constant v outside sections); stop when
-//!    0 ≤ t_max − T ≤ 10 s; else v = (s_tot − s_dyn)/(t_target − t_dyn) with s_dyn, t_dyn the
-//!    distance and time inside sections. Departure: t_target = t_max − window/2 (the thesis
-//!    divides by t_max itself), which aims at the middle of the window. At most 10 iterations;
-//!    then the best trajectory (smallest non-negative margin, else largest margin) is kept and
-//!    the status says so. If the v needed exceeds v_max − `peak_below_limit_kmh`, the status is
-//!    `Infeasible` with the time missing (thesis 6.5: heavy trucks on hilly roads).
+//!    both (thesis). Departures: a merged full-power hill whose profile runs into the speed
+//!    limit (full power against the brake over the stretch between two climbs) is rejected;
+//!    then, and for a neutral and a full-power section that overlap (a crest or a valley), both
+//!    sections are kept and split where their profiles meet in the overlap ([`split_point`]).
+//!    The thesis keeps only the more extreme of two different sections; at 40 t on the AAC2016
+//!    road that dropped the full-power climb before most limited downhills, so the plan held v
+//!    on grades where F_env > F_max and the truck entered the neutral section 10 km/h slow
+//!    (down to 46 km/h at km 66, 14 s lost there). That rule is kept only when one section
+//!    lies inside the other. A section ends after its hill as soon as the speed is back on v's
+//!    side (a short hill whose profile hardly leaves v would otherwise run on to the next hill).
+//! 8. Trip time T. Thesis: over the profile (constant v outside sections). Here, by default
+//!    ([`PrecomputeSettings::simulate_time`]), T and the time reference t(s) come from a run of
+//!    the online controller without its time term (K_t = 0) on the plan's own truck model: the
+//!    ODE profiles do not see the controller's gear choice, its 2 s shift pauses outside
+//!    sections, or cruise stretches the truck cannot hold, and the closed loop lost 6 s (40 t)
+//!    to 32 s (60 t) against the ODE plan. Stop when 0 ≤ t_max − T ≤ 10 s; else
+//!    v = (s_tot − s_dyn)/(t_target − t_dyn) with s_dyn the distance inside sections and
+//!    t_dyn = T − (s_tot − s_dyn)/v (the section durations, for the ODE T). Departures:
+//!    t_target = t_max − window/2 (the thesis divides by t_max itself), which aims at the middle
+//!    of the window; once one v was late and one too early, a secant step inside that bracket
+//!    (bisection if it falls outside the bracket's inner 80 %), since T(v) jumps where sections
+//!    appear and the thesis' update then zigzags. At most 10 iterations; then the best
+//!    trajectory (smallest non-negative margin, else largest margin) is kept and the status says
+//!    so. If the v needed exceeds v_max − `peak_below_limit_kmh`, the status is `Infeasible`
+//!    with the time missing (thesis 6.5: heavy trucks on hilly roads).
 //!
 //! Sections whose speed deviates less than `min_deviation_kmh` from v are dropped (they would
 //! only toggle the gear; not in the thesis).
@@ -87,6 +103,10 @@ pub struct PrecomputeSettings {
     pub min_deviation_kmh: f64,
     /// Relative tolerance of the ODE integrator (1e-6).
     pub rtol: f64,
+    /// Trip time T and the time reference t(s) from a simulation of the online controller
+    /// (without its time term) on the plan's own truck model, instead of from the ODE profiles
+    /// alone (true; see step 8 of the module docs).
+    pub simulate_time: bool,
 }
 
 impl Default for PrecomputeSettings {
@@ -102,6 +122,7 @@ impl Default for PrecomputeSettings {
             full_power_tolerance: 0.03,
             min_deviation_kmh: 0.3,
             rtol: 1e-6,
+            simulate_time: true,
         }
     }
 }
@@ -184,6 +205,37 @@ pub struct Section {
 }
 
 impl Section {
+    /// Cuts the section at `cut` (start < cut < end), keeping the part before.
+    pub fn truncate_end(&mut self, cut: f64) {
+        let k = self.s_m.partition_point(|&x| x < cut);
+        let (v, t) = (self.v_at(cut), interp(&self.s_m, &self.t_s, cut));
+        self.s_m.truncate(k);
+        self.v_mps.truncate(k);
+        self.t_s.truncate(k);
+        self.s_m.push(cut);
+        self.v_mps.push(v);
+        self.t_s.push(t);
+        self.end_m = cut;
+        self.update_extremes();
+    }
+    /// Cuts the section at `cut`, keeping the part after (time restarts at 0).
+    pub fn truncate_start(&mut self, cut: f64) {
+        let k = self.s_m.partition_point(|&x| x <= cut);
+        let (v, t0) = (self.v_at(cut), interp(&self.s_m, &self.t_s, cut));
+        let mut s_m = vec![cut];
+        let mut v_mps = vec![v];
+        let mut t_s = vec![0.0];
+        s_m.extend_from_slice(&self.s_m[k..]);
+        v_mps.extend_from_slice(&self.v_mps[k..]);
+        t_s.extend(self.t_s[k..].iter().map(|t| t - t0));
+        (self.s_m, self.v_mps, self.t_s) = (s_m, v_mps, t_s);
+        self.start_m = cut;
+        self.update_extremes();
+    }
+    fn update_extremes(&mut self) {
+        self.v_peak_mps = self.v_mps.iter().cloned().fold(0.0, f64::max);
+        self.v_low_mps = self.v_mps.iter().cloned().fold(f64::INFINITY, f64::min);
+    }
     pub fn duration_s(&self) -> f64 {
         *self.t_s.last().unwrap_or(&0.0)
     }
@@ -337,6 +389,9 @@ struct Pre<'a> {
     set: &'a PrecomputeSettings,
     tol: Tol,
 }
+
+/// How far below v_min a section's profile may dip through numerical error, m/s (0.1 km/h).
+const V_MIN_SLACK_MPS: f64 = 0.1 / 3.6;
 
 /// Longest a single pass may run, m.
 const MAX_PASS_M: f64 = 30_000.0;
@@ -593,6 +648,13 @@ impl<'a> Pre<'a> {
                 let w = (v - vp) / (vv - vp);
                 return Some(sp + w * (s - sp));
             }
+            // a short hill whose profile never got past v by more than eps: the section ends
+            // after the hill as soon as the speed is back on v's side, not kilometres later
+            // at the next hill (full power would otherwise run on into the speed limit)
+            let on_far = if neutral { vv <= v } else { vv >= v };
+            if !seen && s > b && on_far {
+                return Some(s);
+            }
             None
         };
         let cap = if neutral { v_top.max(v) } else { v_top.max(v) };
@@ -627,8 +689,11 @@ impl<'a> Pre<'a> {
         }
         // v_min (45 km/h) bounds every section, not only the lead-in of a downhill: a full-power
         // climb whose integrated profile collapses below it (gear hunting with shift pauses on a
-        // long grade) is no usable plan; the controller cruises over that hill instead.
-        if v_low < v_min - 1e-9 {
+        // long grade) is no usable plan; the controller cruises over that hill instead. A
+        // section whose crossing was bisected onto the v_min boundary lands on v_min only up to
+        // the bisection (0.5 m) and ODE tolerances: V_MIN_SLACK_MPS keeps it from vanishing
+        // (which made T(v) jump by ~50 s at 40 t on the AAC2016 road).
+        if v_low < v_min - V_MIN_SLACK_MPS {
             return None;
         }
         Some(Section {
@@ -683,6 +748,7 @@ impl<'a> Pre<'a> {
 
     /// Sections at cruise speed v, overlaps resolved (step 7).
     fn sections(&self, v: f64) -> Vec<Section> {
+        let v_top = kmh_to_mps(self.set.v_max_kmh - self.set.peak_below_limit_kmh);
         let seg_of = |s: f64| self.road.segment_at(s);
         let mut secs: Vec<(usize, usize, Section)> = self.hills(v).into_iter().filter_map(|(k, i0, i1)| self.section(k, i0, i1, v).map(|s| (i0, i1, s))).collect();
         secs.sort_by(|a, b| a.2.start_m.total_cmp(&b.2.start_m));
@@ -696,16 +762,34 @@ impl<'a> Pre<'a> {
             let (ka, kb) = (secs[k].2.kind, secs[k + 1].2.kind);
             if ka == kb {
                 let (i0, i1) = (secs[k].0.min(secs[k + 1].0), secs[k].1.max(secs[k + 1].1));
-                match self.section(ka, i0, i1, v) {
+                // A merged full-power hill spans the flat or downhill stretch between its two
+                // climbs; full power there can run into the speed limit, i.e. full power against
+                // the brake. Such a merge is no plan: keep the two sections, split where their
+                // profiles meet (as for sections of different kinds).
+                let merged = self.section(ka, i0, i1, v).filter(|m| ka == SectionKind::Neutral || m.v_peak_mps < v_top - 1e-3);
+                match merged {
                     Some(m) => {
                         secs.splice(k..=k + 1, [(i0, i1, m)]);
                     }
-                    None => {
-                        secs.remove(k + 1);
-                    }
+                    None => match split_point(&secs[k].2, &secs[k + 1].2) {
+                        Some(cut) => {
+                            secs[k].2.truncate_end(cut);
+                            secs[k + 1].2.truncate_start(cut);
+                        }
+                        None => {
+                            secs.remove(k + 1);
+                        }
+                    },
                 }
                 secs.sort_by(|a, b| a.2.start_m.total_cmp(&b.2.start_m));
+            } else if let Some(cut) = split_point(&secs[k].2, &secs[k + 1].2) {
+                // A crest (full power, then neutral) or a valley (neutral, then full power): both
+                // sections are needed — dropping the full-power one leaves a stretch where the
+                // plan holds v although F_env > F_max. Switch where the two profiles meet.
+                secs[k].2.truncate_end(cut);
+                secs[k + 1].2.truncate_start(cut);
             } else {
+                // one inside the other: the thesis' rule, the more extreme deviation wins
                 let drop = if secs[k].2.max_deviation_mps >= secs[k + 1].2.max_deviation_mps { k + 1 } else { k };
                 secs.remove(drop);
             }
@@ -715,8 +799,64 @@ impl<'a> Pre<'a> {
     }
 }
 
-/// The pre-computation of section 6.3.1 on `road` for `vehicle` (which needs a powertrain).
+/// Where two overlapping sections of different kinds (`a` starting first) switch: in the overlap
+/// `[b.start, a.end]`, the first point where the profiles meet (sign change of v_a − v_b), else
+/// the point where they are closest. `None` if `b` ends inside `a` (no clean split).
+fn split_point(a: &Section, b: &Section) -> Option<f64> {
+    let (lo, hi) = (b.start_m.max(a.start_m), a.end_m);
+    if !(b.end_m > hi) || !(hi > lo) {
+        return None;
+    }
+    let n = (((hi - lo) / 4.0).ceil() as usize).max(1);
+    let d = |x: f64| a.v_at(x) - b.v_at(x);
+    let mut best = (f64::INFINITY, lo);
+    let mut prev = (lo, d(lo));
+    if prev.1 == 0.0 {
+        return Some(lo);
+    }
+    for i in 1..=n {
+        let x = lo + (hi - lo) * i as f64 / n as f64;
+        let dx = d(x);
+        if dx.signum() != prev.1.signum() {
+            let w = prev.1 / (prev.1 - dx);
+            return Some(prev.0 + w * (x - prev.0));
+        }
+        if dx.abs() < best.0 {
+            best = (dx.abs(), x);
+        }
+        prev = (x, dx);
+    }
+    if d(lo).abs() < best.0 { Some(lo) } else { Some(best.1) }
+}
+
+/// The pre-computation of section 6.3.1 on `road` for `vehicle` (which needs a powertrain),
+/// simulating the online controller with default settings (speed limits, shift pause and
+/// full-power rule taken from `set`).
 pub fn precompute(vehicle: &Vehicle, road: &Road, set: &PrecomputeSettings) -> crate::Result<Plan> {
+    let ctrl = control::ControllerSettings { v_max_kmh: set.v_max_kmh, v_min_kmh: set.v_min_kmh, shift_pause_s: set.shift_pause_s, full_power_tolerance: set.full_power_tolerance, ..Default::default() };
+    precompute_for(vehicle, road, set, &ctrl)
+}
+
+/// Replaces the plan's time reference and trip time by a closed-loop run of the look-ahead
+/// controller without its time term (K_t = 0) on `vehicle`. Returns `false` (plan unchanged) if
+/// that run stalls.
+fn simulate_time(plan: &mut Plan, vehicle: &Vehicle, road: &Road, ctrl: &control::ControllerSettings) -> crate::Result<bool> {
+    let cs = control::ControllerSettings { kt_n_per_m: 0.0, ..ctrl.clone() };
+    let run = control::run_lookahead(plan, vehicle, road, &cs)?;
+    if !matches!(run.status, control::RunStatus::Finished { .. }) {
+        return Ok(false);
+    }
+    let tj = &run.trajectory;
+    for (t, &x) in plan.t_s.iter_mut().zip(&plan.s_m) {
+        *t = interp(&tj.s_m, &tj.t_s, x);
+    }
+    plan.trip_time_s = run.trip_time_s;
+    Ok(true)
+}
+
+/// [`precompute`] with the online controller's settings `ctrl` (used when
+/// [`PrecomputeSettings::simulate_time`]).
+pub fn precompute_for(vehicle: &Vehicle, road: &Road, set: &PrecomputeSettings, ctrl: &control::ControllerSettings) -> crate::Result<Plan> {
     set.validate()?;
     if road.grade.is_empty() {
         return Err(crate::Error::invalid("road", "empty"));
@@ -731,13 +871,26 @@ pub fn precompute(vehicle: &Vehicle, road: &Road, set: &PrecomputeSettings) -> c
     let mut best: Option<Plan> = None;
     let mut history = Vec::new();
     let better = |m: f64, b: f64| if m >= 0.0 && b >= 0.0 { m < b } else { m > b };
+    // bracket of v: (largest v found late, smallest v found too early)
+    let (mut v_late, mut v_early) = (f64::NEG_INFINITY, f64::INFINITY);
+    let (mut m_late, mut m_early) = (f64::NAN, f64::NAN);
     for it in 1..=set.max_iterations {
         let sections = pre.sections(v);
-        let plan = assemble(road, v, t_max, sections, set.clone(), PlanStatus::Converged { iterations: it });
+        let mut plan = assemble(road, v, t_max, sections, set.clone(), PlanStatus::Converged { iterations: it });
+        if set.simulate_time {
+            simulate_time(&mut plan, vehicle, road, ctrl)?;
+        }
         let margin = plan.margin_s();
         history.push((mps_to_kmh(v), margin));
+        if margin < -1e-6 && v > v_late {
+            (v_late, m_late) = (v, margin);
+        } else if margin > set.window_s && v < v_early {
+            (v_early, m_early) = (v, margin);
+        }
         let s_dyn: f64 = plan.sections.iter().map(|x| x.end_m - x.start_m).sum();
-        let t_dyn: f64 = plan.sections.iter().map(Section::duration_s).sum();
+        // time outside constant-v stretches: the section durations for the ODE profiles, and
+        // everything the simulation loses or gains beyond (s_tot − s_dyn)/v
+        let t_dyn = plan.trip_time_s - (s_tot - s_dyn) / v;
         if best.as_ref().is_none_or(|b| better(margin, b.margin_s())) {
             best = Some(plan);
         }
@@ -747,7 +900,16 @@ pub fn precompute(vehicle: &Vehicle, road: &Road, set: &PrecomputeSettings) -> c
             p.history = history;
             return Ok(p);
         }
-        let v_new = if t_target - t_dyn > 0.0 { (s_tot - s_dyn) / (t_target - t_dyn) } else { f64::INFINITY };
+        let mut v_new = if t_target - t_dyn > 0.0 { (s_tot - s_dyn) / (t_target - t_dyn) } else { f64::INFINITY };
+        // The thesis' update assumes that only the constant-v stretches respond to v; sections
+        // also change with v (F_max(v), limits), so it can zigzag. Once v is bracketed (one v
+        // late, one too early), take the secant for the middle of the window instead, kept in
+        // the inner 80 % of the bracket, else bisect (T(v) has jumps where sections appear).
+        if v_late.is_finite() && v_early.is_finite() {
+            let w = (set.window_s / 2.0 - m_late) / (m_early - m_late);
+            let inner = 0.1..=0.9;
+            v_new = if inner.contains(&w) { v_late + w * (v_early - v_late) } else { 0.5 * (v_late + v_early) };
+        }
         if v_new > v_top {
             if v >= v_top - 1e-9 {
                 let mut p = best.take().unwrap();
