@@ -4,7 +4,8 @@
 use criterion::{criterion_group, criterion_main};
 
 mod dp;
+mod highway;
 mod mpc;
 
-criterion_group!(benches, dp::bench, mpc::bench);
+criterion_group!(benches, dp::bench, mpc::bench, highway::bench);
 criterion_main!(benches);

@@ -107,7 +107,11 @@ impl Figure {
     pub fn to_svg(&self) -> String {
         let width = if self.width > 0.0 { self.width } else { 1000.0 };
         let ph = if self.panel_height > 0.0 { self.panel_height } else { 260.0 };
-        let (ml, mr, mt, mb, gap) = (70.0, 170.0, 40.0, 50.0, 30.0);
+        // the legend sits right of the plot at ml + pw + 35: widen the margin for long labels
+        // (about 7 px per character at font-size 12) instead of clipping them
+        let longest = self.panels.iter().flat_map(|p| p.series.iter().map(|s| s.label.chars().count())).max().unwrap_or(0);
+        let mr = (45.0 + 7.0 * longest as f64).min(0.45 * width).max(170.0);
+        let (ml, mt, mb, gap) = (70.0, 40.0, 50.0, 30.0);
         let n = self.panels.len().max(1) as f64;
         let height = mt + mb + n * ph + (n - 1.0) * gap;
         let pw = width - ml - mr;

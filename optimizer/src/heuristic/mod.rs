@@ -795,7 +795,8 @@ impl<'a> Pre<'a> {
             }
         }
         let _ = seg_of;
-        secs.into_iter().map(|x| x.2).collect()
+        // a split can leave a section with nothing left of it
+        secs.into_iter().map(|x| x.2).filter(|x| x.end_m > x.start_m + 1e-6).collect()
     }
 }
 

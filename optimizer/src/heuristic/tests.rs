@@ -101,13 +101,57 @@ fn closed_loop_on_a_hilly_synthetic_road_finishes_in_time_below_the_limit() {
     assert!(eco.n_neutral >= 1);
 }
 
+#[test]
+fn crest_keeps_the_climb_and_the_coast_split_where_the_profiles_meet() {
+    // a 3 % climb straight into a 3 % descent: at 40 t the climb needs full power (F_env > F_max)
+    // and the descent a neutral section; their computed extents overlap over the crest
+    let road = Road::from_segments(12.0, &[(6000.0, 0.0), (800.0, 0.03), (800.0, -0.03), (8000.0, 0.0)]).unwrap();
+    let set = PrecomputeSettings { max_iterations: 1, ..Default::default() };
+    let plan = precompute(&truck(), &road, &set).unwrap();
+    let fp: Vec<_> = plan.sections.iter().filter(|x| x.kind == SectionKind::FullPower).collect();
+    let nt: Vec<_> = plan.sections.iter().filter(|x| x.kind == SectionKind::Neutral).collect();
+    assert_eq!((fp.len(), nt.len()), (1, 1), "{:?}", plan.sections.iter().map(|x| (x.kind, x.start_m, x.end_m)).collect::<Vec<_>>());
+    let (f, n) = (fp[0], nt[0]);
+    // split, not dropped: the climb hands over to the coast at one point on the climb's side of
+    // the crest, and the reference speed is continuous there
+    assert!(f.start_m < 6000.0 && n.end_m > 7600.0);
+    assert_eq!(f.end_m, n.start_m);
+    assert!(f.end_m > 6000.0 && f.end_m < 6800.0 + 1.0, "switch at {}", f.end_m);
+    let (va, vb) = (*f.v_mps.last().unwrap(), n.v_mps[0]);
+    assert!((va - vb).abs() < kmh_to_mps(0.5), "jump {} → {} km/h", mps_to_kmh(va), mps_to_kmh(vb));
+    // and the plan's time is what the controller does with it (same truck): in the window
+    let run = run_lookahead(&plan, &truck(), &road, &ControllerSettings { kt_n_per_m: 0.0, ..Default::default() }).unwrap();
+    assert!((run.trip_time_s - plan.trip_time_s).abs() < 1e-6, "{} vs {}", run.trip_time_s, plan.trip_time_s);
+}
+
+#[test]
+fn short_hill_section_ends_after_its_hill_and_full_power_never_brakes() {
+    // a 12 m bump classified as uphill at 40 t (its profile hardly leaves v), then 6 km flat
+    // before a real climb and a descent
+    let road = Road::from_segments(12.0, &[(5000.0, 0.0), (12.0, 0.02), (6000.0, 0.0), (1500.0, 0.03), (4000.0, 0.0), (1500.0, -0.035), (8000.0, 0.0)]).unwrap();
+    let veh = truck();
+    let plan = precompute(&veh, &road, &PrecomputeSettings::default()).unwrap();
+    for x in &plan.sections {
+        if x.hill_start_m < 5100.0 && x.hill_end_m > 4900.0 {
+            assert!(x.end_m < 6000.0, "bump section runs to {} m", x.end_m);
+        }
+        assert!(x.end_m > x.start_m, "empty section at {}", x.start_m);
+    }
+    let run = run_lookahead(&plan, &veh, &road, &ControllerSettings::default()).unwrap();
+    let tj = &run.trajectory;
+    let n = (0..tj.s_m.len()).filter(|&i| tj.mode[i] == DriveMode::FullPower && tj.f_brake_n[i] > 0.0).count();
+    assert_eq!(n, 0, "{n} steps of full power against the brake");
+    assert!(run.margin_s() >= 0.0, "late by {}", -run.margin_s());
+}
+
 fn aac_road() -> Road {
     let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../sample-data/roads/aac2016/sodertalje_norrkoping_road.csv");
     Road::parse_csv(&std::fs::read_to_string(p).unwrap(), p).unwrap()
 }
 
 /// The AAC2016 study (long: `cargo test -p corridor-optimizer aac2016 -- --ignored --nocapture`):
-/// prints fuel and times at 25, 40, 60 t and checks the done-when conditions.
+/// prints fuel and times at 25, 40, 60 t and checks the done-when conditions at each
+/// (within the time limit, ≤ 91 km/h, less fuel than cruise control and eco-roll).
 #[test]
 #[ignore]
 fn aac2016_study() {
@@ -126,6 +170,8 @@ fn aac2016_study() {
         let cc = run_baseline(Baseline::Cruise, &veh, &road, 80.0, &cs, &BaselineSettings::default()).unwrap();
         let eco = run_baseline(Baseline::EcoRoll, &veh, &road, 80.0, &cs, &BaselineSettings::default()).unwrap();
         let (nn, nf) = plan.counts();
+        let v_low = la.trajectory.v_mps.iter().cloned().fold(f64::INFINITY, f64::min);
+        println!("  lookahead lowest speed {:.2} km/h, {} gear changes", mps_to_kmh(v_low), la.n_gear_changes);
         println!(
             "{mass} kg: {:?} plan {:?} v={:.2} km/h sections n={nn} fp={nf} pre {t_pre:.3} s loop {t_loop:.3} s\n  lookahead {:.4} l/10km T={:.1} margin {:.1} vmax {:.2}\n  cruise {:.4} l/10km margin {:.1} vset {:.2} vmax {:.2}\n  eco {:.4} l/10km margin {:.1} vset {:.2} vmax {:.2}",
             la.status,
@@ -149,6 +195,6 @@ fn aac2016_study() {
             failures.push(mass);
         }
     }
-    assert!(!failures.contains(&40_000.0), "40 t fails the done-when conditions");
-    println!("masses failing: {failures:?}");
+    assert!(failures.is_empty(), "the done-when conditions fail at {failures:?} kg");
 }
+

@@ -94,10 +94,12 @@ pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
         }
     };
     say(format!("road {:.1} km, {} , mass {:.0} kg", road.length_m() / 1000.0, veh.name, veh.powertrain.as_ref().map(|p| p.mass_kg).unwrap_or(f64::NAN)));
-    // Closed-loop time calibration: the pre-computation plans for the limit, but the closed loop
-    // loses some seconds to what the plan does not model exactly (shift pauses, tracking). When it
-    // finishes late by Δ, the plan is recomputed for a limit Δ + 2 s tighter (at most
-    // `CALIBRATION_ROUNDS` times); the first run in time, else the least late, is kept.
+    // Closed-loop time calibration (a safety net): the pre-computation takes its trip time from a
+    // simulation of this controller on the plan's truck, so with --plan-mass-kg equal to
+    // --mass-kg the closed loop finishes about 5 s ahead of the limit in the first round. When it
+    // finishes late by Δ (a plan for another mass), the plan is recomputed for a limit Δ + 2 s
+    // tighter (at most `CALIBRATION_ROUNDS` times); the first run in time, else the least late,
+    // is kept.
     const CALIBRATION_ROUNDS: usize = 3;
     let time_limit_s = road.length_m() / kmh_to_mps(args.vmean_kmh);
     let (mut t_pre, mut t_loop) = (0.0, 0.0);
@@ -108,7 +110,7 @@ pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
         let mut p = pset.clone();
         p.v_mean_kmh = mps_to_kmh(road.length_m() / target_s);
         let t0 = Instant::now();
-        let plan = heuristic::precompute(&plan_veh, &road, &p)?;
+        let plan = heuristic::precompute_for(&plan_veh, &road, &p, &cset)?;
         t_pre += t0.elapsed().as_secs_f64();
         say(format!("pre-computation (round {round}, target {target_s:.1} s): {:?}, v = {:.2} km/h, {} sections", plan.status, mps_to_kmh(plan.v_cruise_mps), plan.sections.len()));
         let t1 = Instant::now();
@@ -248,7 +250,7 @@ pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
     let (cs, cv) = thin(&cc);
     let (es, ev) = thin(&eco);
     let fig = Figure {
-        title: format!("Look-ahead highway controller (thesis ch. 6): {}, {:.0} kg", veh.name, veh.powertrain.as_ref().map(|p| p.mass_kg).unwrap_or(0.0)),
+        title: format!("Look-ahead highway controller (thesis ch. 6): {}, {:.0} kg; green: neutral, red: full power", veh.name, veh.powertrain.as_ref().map(|p| p.mass_kg).unwrap_or(0.0)),
         x_label: "position [km]".into(),
         panels: vec![
             Panel {
@@ -264,7 +266,7 @@ pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
             },
             Panel {
                 y_label: "altitude [m]".into(),
-                series: vec![Series::new("altitude (green: neutral, red: full power)", km(&road.s_m), road.alt_m.clone(), "#1f77b4")],
+                series: vec![Series::new("altitude", km(&road.s_m), road.alt_m.clone(), "#1f77b4")],
                 spans,
                 y_range: None,
             },

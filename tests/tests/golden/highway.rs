@@ -1,7 +1,7 @@
 //! `corridor optimize highway` on the real AAC2016 road (issue 7): the output contract of
-//! `summary.json`, and at 25 t the look-ahead controller finishes within the time limit, stays
-//! below v_max and burns less fuel than both baselines. (At 40 t and 60 t it does not yet: see
-//! the README's highway section; `cargo test -p corridor-optimizer -- --ignored aac2016_study`.)
+//! `summary.json`, and at the benchmark's 40 t the look-ahead controller finishes within the time
+//! limit, stays below v_max and burns less fuel than both baselines. (25 t and 60 t:
+//! `cargo test -p corridor-optimizer -- --ignored aac2016_study`.)
 
 use corridor_pipeline::commands::optimize_highway::{Args, run};
 use std::path::{Path, PathBuf};
@@ -11,12 +11,12 @@ fn root() -> PathBuf {
 }
 
 #[test]
-fn aac2016_25t_contract_and_savings() {
+fn aac2016_40t_contract_and_savings() {
     let out = std::env::temp_dir().join(format!("corridor-golden-highway-{}", std::process::id()));
     let args = Args {
         road: root().join("sample-data/roads/aac2016/sodertalje_norrkoping_road.csv"),
         vehicle: "aac2016".into(),
-        mass_kg: Some(25_000.0),
+        mass_kg: Some(40_000.0),
         plan_mass_kg: None,
         vmean_kmh: 80.0,
         vmax_kmh: 91.0,
