@@ -4,8 +4,9 @@
 use criterion::{criterion_group, criterion_main};
 
 mod dp;
+mod highway;
 mod mpc;
 mod pmp;
 
-criterion_group!(benches, dp::bench, mpc::bench, pmp::bench);
+criterion_group!(benches, dp::bench, highway::bench, mpc::bench, pmp::bench);
 criterion_main!(benches);
