@@ -353,7 +353,8 @@ impl DpSolution {
         if self.distance_m <= 0.0 {
             return 0.0;
         }
-        let d: f64 = self.trajectory.windows(2).filter(|w| w[0].mode == mode).map(|w| w[1].s_m - w[0].s_m).sum();
+        // `+ 0.0`: an empty float sum is −0.0, which reports would print as "-0.000".
+        let d: f64 = self.trajectory.windows(2).filter(|w| w[0].mode == mode).map(|w| w[1].s_m - w[0].s_m).sum::<f64>() + 0.0;
         d / self.distance_m
     }
 }
