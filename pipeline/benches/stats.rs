@@ -95,13 +95,13 @@ fn main() {
     let st = corridor_pipeline::ingest::parquet::ParquetSettings::default();
     let (t_ingest, n_ingest) = best_of(3, || {
         use rayon::prelude::*;
-        files.par_iter().map(|p| corridor_pipeline::ingest::parquet::read_parquet_traces(p, &st).unwrap().traces[0].ts_us.len()).sum::<usize>()
+        files.par_iter().map(|p| corridor_pipeline::ingest::parquet::read_parquet_traces_with(p, &st, false).unwrap().traces[0].ts_us.len()).sum::<usize>()
     });
     assert_eq!(n_ingest, samples);
     // Stage breakdown on traces already in memory (all threads, as in the run).
     let traces: Vec<corridor_pipeline::ingest::Trace> = {
         use rayon::prelude::*;
-        files.par_iter().flat_map(|p| corridor_pipeline::ingest::parquet::read_parquet_traces(p, &st).unwrap().traces).collect()
+        files.par_iter().flat_map(|p| corridor_pipeline::ingest::parquet::read_parquet_traces_with(p, &st, false).unwrap().traces).collect()
     };
     let ch3 = corridor_pipeline::chapter3::Chapter3Settings::default();
     let (t_segment, segments) = best_of(3, || {

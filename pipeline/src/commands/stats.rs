@@ -28,7 +28,7 @@ use crate::aggregate::{BinStats, StatsTable};
 use crate::chapter3::{process_trace, Chapter3Settings, TraceCounts};
 use crate::detect::Deceleration;
 use crate::ingest::mcap::{McapOptions, TimeSource};
-use crate::ingest::parquet::{read_parquet_traces, IntTimeUnit, ParquetSettings, SpeedUnit};
+use crate::ingest::parquet::{read_parquet_traces_with, IntTimeUnit, ParquetSettings, SpeedUnit};
 use crate::ingest::{discover_inputs, InputFile, InputFormat, Trace};
 use crate::manifest::{Counts, InputEntry, InputStatus, Manifest, MANIFEST_SCHEMA};
 use crate::plot::HeatMap;
@@ -324,11 +324,13 @@ fn format_name(f: InputFormat) -> &'static str {
     }
 }
 
-/// Reads one file into traces: (traces, rows, rows with null time).
-fn read_traces(file: &InputFile, st: &StatsSettings) -> crate::Result<(Vec<Trace>, u64, u64)> {
+/// Reads one file into traces: (traces, rows, rows with null time). `parallel_within_file`:
+/// let polars decode the file's columns in parallel (worth it only when there are fewer files
+/// in flight than threads).
+fn read_traces(file: &InputFile, st: &StatsSettings, parallel_within_file: bool) -> crate::Result<(Vec<Trace>, u64, u64)> {
     match file.format {
         InputFormat::Parquet => {
-            let r = read_parquet_traces(&file.path, &st.parquet)?;
+            let r = read_parquet_traces_with(&file.path, &st.parquet, parallel_within_file)?;
             Ok((r.traces, r.rows, r.time_null))
         }
         InputFormat::Mcap => {
@@ -354,7 +356,7 @@ fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
 }
 
 /// Processes one input file; never fails — problems become a rejected entry.
-fn process_file(file: &InputFile, st: &StatsSettings, emit_filtered: bool) -> FileResult {
+fn process_file(file: &InputFile, st: &StatsSettings, emit_filtered: bool, parallel_within_file: bool) -> FileResult {
     let path = file.path.display().to_string();
     let mut entry = InputEntry {
         path: path.clone(),
@@ -370,7 +372,7 @@ fn process_file(file: &InputFile, st: &StatsSettings, emit_filtered: bool) -> Fi
         FileResult { entry, decelerations: Vec::new(), table: StatsTable::new(&st.chapter3.detect), filtered: None }
     };
     // A reader bug on a malformed file must not take the batch down with it.
-    let read = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| read_traces(file, st)));
+    let read = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| read_traces(file, st, parallel_within_file)));
     let (traces, rows, time_null) = match read {
         Ok(Ok(x)) => x,
         Ok(Err(e)) => return empty(entry, reason_of(&e)),
@@ -703,10 +705,12 @@ pub fn run_stats(cfg: &StatsConfig) -> anyhow::Result<StatsOutcome> {
     // Files in groups of a few per worker: results (and filtered samples) of one group at a time.
     let group = 2 * rayon::current_num_threads().max(1);
     for chunk in files.chunks(group) {
+        // Parallel over files; inside a file only when there are fewer files than threads.
+        let parallel_within_file = chunk.len() < rayon::current_num_threads();
         let results: Vec<FileResult> = chunk
             .par_iter()
             .map(|f| {
-                let r = process_file(f, &cfg.settings, cfg.emit_filtered);
+                let r = process_file(f, &cfg.settings, cfg.emit_filtered, parallel_within_file);
                 pb.inc(1);
                 r
             })

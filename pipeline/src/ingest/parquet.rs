@@ -263,9 +263,18 @@ pub fn parquet_columns(path: &Path) -> Result<Vec<(String, DataType)>> {
     Ok(schema.iter().map(|(name, field)| (name.to_string(), DataType::from_arrow_field(field))).collect())
 }
 
-/// Reads one Parquet fleet log into traces. Errors are [`Error::Rejected`] (named file and
-/// reason: unreadable, missing or mistyped column, empty) or I/O errors.
+/// Reads one Parquet fleet log into traces, decoding its columns and row groups in parallel on
+/// polars' pool. Errors are [`Error::Rejected`] (named file and reason: unreadable, missing or
+/// mistyped column, empty) or I/O errors.
 pub fn read_parquet_traces(path: &Path, st: &ParquetSettings) -> Result<ParquetRead> {
+    read_parquet_traces_with(path, st, true)
+}
+
+/// [`read_parquet_traces`] with the choice of parallelism inside the file. When files are
+/// already read in parallel (one per rayon worker), `parallel_within_file = false` is faster:
+/// polars' own column/row-group parallelism on top of it nearly doubled the ingest time of a
+/// 100-file fleet on 2 cores (1.45 s against 0.75–0.96 s, BENCHMARKS.md).
+pub fn read_parquet_traces_with(path: &Path, st: &ParquetSettings, parallel_within_file: bool) -> Result<ParquetRead> {
     let f = File::open(path).map_err(|e| Error::io(path, e))?;
     let mut reader = ParquetReader::new(f);
     let schema = reader.schema().map_err(|e| reject(path, format!("not a readable Parquet file (truncated or corrupt?): {e}")))?;
@@ -287,8 +296,10 @@ pub fn read_parquet_traces(path: &Path, st: &ParquetSettings) -> Result<ParquetR
     if trip_in_file {
         cols.push(st.trip_col.clone());
     }
+    let strategy = if parallel_within_file { ParallelStrategy::Auto } else { ParallelStrategy::None };
     let df = reader
         .with_columns(Some(cols))
+        .read_parallel(strategy)
         .finish()
         .map_err(|e| reject(path, format!("cannot read the data (truncated or corrupt?): {e}")))?;
     let rows = df.height();
