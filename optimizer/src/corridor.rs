@@ -99,6 +99,21 @@ impl Corridor {
         if self.len() < 2 { 0.0 } else { self.s_m[1] - self.s_m[0] }
     }
 
+    /// The corridor of the points at `idx`, in that order, every column alike (for cutting a
+    /// stretch out of a whole cycle; the caller renumbers `section` if it needs to).
+    pub fn select(&self, idx: &[usize]) -> Corridor {
+        let pick = |v: &[f64]| idx.iter().map(|&i| v[i]).collect::<Vec<f64>>();
+        Corridor {
+            s_m: pick(&self.s_m),
+            v_ref_mps: pick(&self.v_ref_mps),
+            v_lo_mps: pick(&self.v_lo_mps),
+            v_hi_mps: pick(&self.v_hi_mps),
+            grade: pick(&self.grade),
+            alt_m: pick(&self.alt_m),
+            section: idx.iter().map(|&i| self.section[i]).collect(),
+        }
+    }
+
     /// Lower bound in kinetic energy K_l = m v_lo² / 2 (eq. 3.1, 4.19), J.
     pub fn k_lo_j(&self, mass_kg: f64) -> Vec<f64> {
         self.v_lo_mps.iter().map(|v| 0.5 * mass_kg * v * v).collect()

@@ -2017,24 +2017,6 @@ mod tests {
         assert!(el > tol && eh < -tol, "{cal:?}");
     }
 
-    /// The sample hd-time deceleration statistics (the CSV twin of
-    /// `sample-data/stats/deceleration_stats.parquet`, which this crate cannot read).
-    fn sample_stats() -> crate::stats::DecelTable {
-        use crate::stats::{DecelBin, DecelTable};
-        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
-        let text = std::fs::read_to_string(root.join("tests/cases/hd-time/expected/deceleration_stats.csv")).unwrap();
-        let bins = text
-            .lines()
-            .skip(1)
-            .filter(|l| !l.is_empty())
-            .map(|l| {
-                let f: Vec<&str> = l.split(',').collect();
-                DecelBin { bin1: f[0].parse().unwrap(), bin2: f[1].parse().unwrap(), count: f[6].parse().unwrap(), dmu_mps2: f[7].parse().unwrap(), sigma_mps2: f[8].parse().unwrap_or(f64::NAN) }
-            })
-            .collect();
-        DecelTable { bin_width_kmh: 5.0, top_kmh: 90.0, bins }
-    }
-
     /// The chapter 5 corridor of the whole VECTO Urban Delivery cycle, cut to [s0, s1].
     fn urban_delivery_corridor(dv_kmh: f64, nsigma: f64, s0: f64, s1: f64) -> Corridor {
         use crate::corridor::{CorridorSettings, build_corridor};
@@ -2044,19 +2026,10 @@ mod tests {
         let cycle = ReferenceCycle::from_vdri_file(&root.join("sample-data/cycles/vecto/UrbanDelivery.vdri")).unwrap();
         // as the study: the lower bound lowered where full power cannot follow it
         let cs = CorridorSettings { repair_lower_bound: true, ..CorridorSettings::chapter5(dv_kmh, nsigma).unwrap() };
-        let mut c = build_corridor(&cycle, &sample_stats(), &vehicle.force, &cs).unwrap().corridor;
+        let mut c = build_corridor(&cycle, &crate::stats::sample_decel_table(), &vehicle.force, &cs).unwrap().corridor;
         repair_lower_bound(&mut c, vehicle.powertrain.as_ref().unwrap(), &DpSettings::default()).unwrap();
         let keep: Vec<usize> = (0..c.len()).filter(|&i| c.s_m[i] >= s0 - 1e-9 && c.s_m[i] <= s1 + 1e-9).collect();
-        let pick = |v: &[f64]| keep.iter().map(|&i| v[i]).collect::<Vec<f64>>();
-        Corridor {
-            s_m: pick(&c.s_m),
-            v_ref_mps: pick(&c.v_ref_mps),
-            v_lo_mps: pick(&c.v_lo_mps),
-            v_hi_mps: pick(&c.v_hi_mps),
-            grade: pick(&c.grade),
-            alt_m: pick(&c.alt_m),
-            section: keep.iter().map(|&i| c.section[i]).collect(),
-        }
+        c.select(&keep)
     }
 
     /// The launch model: the chapter 5 corridor from the 10 km/h start of Urban Delivery asks
@@ -2161,7 +2134,7 @@ mod tests {
         use crate::corridor::{CorridorSettings, build_corridor};
         use crate::cycle::ReferenceCycle;
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
-        let table = sample_stats();
+        let table = crate::stats::sample_decel_table();
         let vehicle = Vehicle::load("thesis-ch5").unwrap();
         let p = vehicle.powertrain.clone().unwrap();
         let cycle = ReferenceCycle::from_vdri_file(&root.join("sample-data/cycles/vecto/UrbanDelivery.vdri")).unwrap();

@@ -1671,21 +1671,10 @@ pub(crate) mod urban {
     use crate::corridor::{Corridor, CorridorSettings, build_corridor};
     use crate::cycle::ReferenceCycle;
     use crate::force::ForceModel;
-    use crate::stats::{DecelBin, DecelTable};
 
     pub(crate) fn urban_corridor(dv: f64, ns: f64) -> (Corridor, ForceModel) {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
-        let text = std::fs::read_to_string(root.join("tests/cases/hd-time/expected/deceleration_stats.csv")).unwrap();
-        let bins = text
-            .lines()
-            .skip(1)
-            .filter(|l| !l.is_empty())
-            .map(|l| {
-                let f: Vec<&str> = l.split(',').collect();
-                DecelBin { bin1: f[0].parse().unwrap(), bin2: f[1].parse().unwrap(), count: f[6].parse().unwrap(), dmu_mps2: f[7].parse().unwrap(), sigma_mps2: f[8].parse().unwrap_or(f64::NAN) }
-            })
-            .collect();
-        let table = DecelTable { bin_width_kmh: 5.0, top_kmh: 90.0, bins };
+        let table = crate::stats::sample_decel_table();
         let force = crate::vehicle::Vehicle::load("thesis-ch4").unwrap().force;
         let cycle = ReferenceCycle::from_vdri_file(&root.join("sample-data/cycles/vecto/UrbanDelivery.vdri")).unwrap();
         let c = build_corridor(&cycle, &table, &force, &CorridorSettings::chapter4(dv, ns).unwrap()).unwrap().corridor;
@@ -1695,16 +1684,9 @@ pub(crate) mod urban {
     /// Points of sections `first..=last` with the stop the first one leaves from.
     pub(crate) fn slice(c: &Corridor, first: u32, last: u32) -> Corridor {
         let idx: Vec<usize> = (0..c.len()).filter(|&i| c.section[i] >= first && c.section[i] <= last || (i + 1 < c.len() && c.section[i + 1] == first && c.section[i] + 1 == first)).collect();
-        let pick = |v: &Vec<f64>| idx.iter().map(|&i| v[i]).collect::<Vec<f64>>();
-        Corridor {
-            s_m: pick(&c.s_m),
-            v_ref_mps: pick(&c.v_ref_mps),
-            v_lo_mps: pick(&c.v_lo_mps),
-            v_hi_mps: pick(&c.v_hi_mps),
-            grade: pick(&c.grade),
-            alt_m: pick(&c.alt_m),
-            section: idx.iter().map(|&i| c.section[i].max(first)).collect(),
-        }
+        let mut s = c.select(&idx);
+        s.section.iter_mut().for_each(|k| *k = (*k).max(first));
+        s
     }
 
     /// Real Urban Delivery sections 10–13 of the (4 km/h, 1) corridor at v_s = 35 km/h: a climb

@@ -47,3 +47,22 @@ impl DecelTable {
         self.bins.iter().find(|b| b.bin1 == bin1 && b.bin2 == bin2)
     }
 }
+
+/// The sample hd-time deceleration statistics for the crate's tests: the CSV twin (stats golden
+/// case, 6 decimals) of `sample-data/stats/deceleration_stats.parquet`, which this crate cannot
+/// read (no polars).
+#[cfg(test)]
+pub(crate) fn sample_decel_table() -> DecelTable {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let text = std::fs::read_to_string(root.join("tests/cases/hd-time/expected/deceleration_stats.csv")).unwrap();
+    let bins = text
+        .lines()
+        .skip(1)
+        .filter(|l| !l.is_empty())
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            DecelBin { bin1: f[0].parse().unwrap(), bin2: f[1].parse().unwrap(), count: f[6].parse().unwrap(), dmu_mps2: f[7].parse().unwrap(), sigma_mps2: f[8].parse().unwrap_or(f64::NAN) }
+        })
+        .collect();
+    DecelTable { bin_width_kmh: 5.0, top_kmh: 90.0, bins }
+}

@@ -22,16 +22,9 @@ fn urban_corridor(dv: f64, ns: f64) -> (Corridor, ForceModel) {
 /// The points of sections `first..=last` (with the stop each one leaves from).
 fn slice(c: &Corridor, first: u32, last: u32) -> Corridor {
     let idx: Vec<usize> = (0..c.len()).filter(|&i| c.section[i] >= first && c.section[i] <= last || (i + 1 < c.len() && c.section[i + 1] == first && c.section[i] + 1 == first)).collect();
-    let pick = |v: &Vec<f64>| idx.iter().map(|&i| v[i]).collect::<Vec<f64>>();
-    Corridor {
-        s_m: pick(&c.s_m),
-        v_ref_mps: pick(&c.v_ref_mps),
-        v_lo_mps: pick(&c.v_lo_mps),
-        v_hi_mps: pick(&c.v_hi_mps),
-        grade: pick(&c.grade),
-        alt_m: pick(&c.alt_m),
-        section: idx.iter().map(|&i| c.section[i].max(first)).collect(),
-    }
+    let mut s = c.select(&idx);
+    s.section.iter_mut().for_each(|k| *k = (*k).max(first));
+    s
 }
 
 fn agree(c: &Corridor, force: &ForceModel, beta: Beta, regen: bool) -> (f64, f64, String) {
