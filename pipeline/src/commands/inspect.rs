@@ -3,7 +3,7 @@
 //! `corridor stats` — vehicles, trips, median sampling rate and duration per trip. MCAP: topics,
 //! schemas, encodings, message counts, duration and rate ([`crate::ingest::mcap::inspect_mcap`]).
 
-use crate::ingest::parquet::{parquet_columns, read_parquet_traces, IntTimeUnit, ParquetSettings, SpeedUnit};
+use crate::ingest::parquet::{parquet_columns, read_parquet_traces, ParquetSettings};
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
@@ -13,24 +13,8 @@ pub struct Args {
     /// A Parquet or MCAP file (by extension).
     #[arg(value_name = "FILE")]
     pub file: PathBuf,
-    /// Speed column (Parquet) [default: speed_mps].
-    #[arg(long)]
-    pub speed_col: Option<String>,
-    /// Speed unit [default: mps].
-    #[arg(long, value_enum)]
-    pub speed_unit: Option<SpeedUnit>,
-    /// Time column [default: ts_us].
-    #[arg(long)]
-    pub time_col: Option<String>,
-    /// Unit of an integer time column [default: us].
-    #[arg(long, value_enum)]
-    pub time_unit: Option<IntTimeUnit>,
-    /// Vehicle column [default: vehicle_id].
-    #[arg(long)]
-    pub vehicle_col: Option<String>,
-    /// Trip column [default: trip_id].
-    #[arg(long)]
-    pub trip_col: Option<String>,
+    #[command(flatten)]
+    pub columns: super::stats::ParquetColumnArgs,
 }
 
 /// Median of positive steps, s.
@@ -98,24 +82,7 @@ pub fn run(args: Args, _g: &crate::cli::Global) -> anyhow::Result<i32> {
         crate::ingest::mcap::inspect_mcap(&args.file)?
     } else {
         let mut st = ParquetSettings::default();
-        if let Some(v) = args.speed_col {
-            st.speed_col = v;
-        }
-        if let Some(v) = args.speed_unit {
-            st.speed_unit = v;
-        }
-        if let Some(v) = args.time_col {
-            st.time_col = v;
-        }
-        if let Some(v) = args.time_unit {
-            st.time_unit = v;
-        }
-        if let Some(v) = args.vehicle_col {
-            st.vehicle_col = v;
-        }
-        if let Some(v) = args.trip_col {
-            st.trip_col = v;
-        }
+        args.columns.apply(&mut st);
         inspect_parquet(&args.file, &st)?
     };
     print!("{text}");

@@ -142,6 +142,43 @@ pub struct StatsOutcome {
     pub messages: Vec<String>,
 }
 
+/// The Parquet column flags of `corridor stats` and `corridor inspect`.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct ParquetColumnArgs {
+    /// Speed column [default: speed_mps].
+    #[arg(long)]
+    pub speed_col: Option<String>,
+    /// Speed unit [default: mps]; `stats` applies it to the MCAP field too.
+    #[arg(long, value_enum)]
+    pub speed_unit: Option<SpeedUnit>,
+    /// Time column [default: ts_us]; Arrow timestamps and float seconds are detected from the type.
+    #[arg(long)]
+    pub time_col: Option<String>,
+    /// Unit of an integer time column [default: us].
+    #[arg(long, value_enum)]
+    pub time_unit: Option<IntTimeUnit>,
+    /// Vehicle column [default: vehicle_id]; absent: hive partition, else the file name.
+    #[arg(long)]
+    pub vehicle_col: Option<String>,
+    /// Trip column [default: trip_id]; absent: a trip ends at a long time gap (`stats --trip-gap-s`).
+    #[arg(long)]
+    pub trip_col: Option<String>,
+}
+
+impl ParquetColumnArgs {
+    /// Overrides the settings given on the command line.
+    pub fn apply(&self, st: &mut ParquetSettings) {
+        macro_rules! set {
+            ($($f:ident),*) => {$(
+                if let Some(v) = self.$f.clone() {
+                    st.$f = v;
+                }
+            )*};
+        }
+        set!(speed_col, speed_unit, time_col, time_unit, vehicle_col, trip_col);
+    }
+}
+
 /// `corridor stats` arguments.
 #[derive(Debug, clap::Args)]
 #[command(after_help = "Outputs in DIR: decelerations.parquet, deceleration_stats.parquet, manifest.json, \
@@ -165,24 +202,8 @@ pub struct Args {
     /// Print the default settings as TOML and exit.
     #[arg(long)]
     pub print_default_config: bool,
-    /// Speed column [default: speed_mps].
-    #[arg(long)]
-    pub speed_col: Option<String>,
-    /// Speed unit (Parquet column and MCAP field) [default: mps].
-    #[arg(long, value_enum)]
-    pub speed_unit: Option<SpeedUnit>,
-    /// Time column [default: ts_us]; Arrow timestamps and float seconds are detected from the type.
-    #[arg(long)]
-    pub time_col: Option<String>,
-    /// Unit of an integer time column [default: us].
-    #[arg(long, value_enum)]
-    pub time_unit: Option<IntTimeUnit>,
-    /// Vehicle column [default: vehicle_id]; absent: hive partition, else the file name.
-    #[arg(long)]
-    pub vehicle_col: Option<String>,
-    /// Trip column [default: trip_id]; absent: a trip ends at a gap longer than --trip-gap-s.
-    #[arg(long)]
-    pub trip_col: Option<String>,
+    #[command(flatten)]
+    pub columns: ParquetColumnArgs,
     /// Without a trip column, a trip ends at a gap longer than this, s [default: 600].
     #[arg(long)]
     pub trip_gap_s: Option<f64>,
@@ -239,13 +260,8 @@ impl Args {
                 }
             };
         }
-        set!(pq.speed_col, self.speed_col);
-        set!(pq.speed_unit, self.speed_unit);
-        set!(s.mcap.speed_unit, self.speed_unit);
-        set!(pq.time_col, self.time_col);
-        set!(pq.time_unit, self.time_unit);
-        set!(pq.vehicle_col, self.vehicle_col);
-        set!(pq.trip_col, self.trip_col);
+        self.columns.apply(pq);
+        set!(s.mcap.speed_unit, self.columns.speed_unit);
         set!(pq.trip_gap_s, self.trip_gap_s);
         if self.topic.is_some() {
             s.mcap.topic = self.topic.clone();
