@@ -286,6 +286,46 @@ fn drive(
     (t_s, v_mps, steps, energy, viol)
 }
 
+/// The [`ClosedLoop`] of a run over `grid` from what [`drive`] returned (the MPC's closed loop
+/// and the replay of the offline plan alike).
+#[allow(clippy::too_many_arguments)]
+fn record(
+    grid: &MpcGrid,
+    settings: &MpcSettings,
+    horizon_m: f64,
+    n_h: usize,
+    driven: (Vec<f64>, Vec<f64>, Vec<StepRecord>, EnergyBreakdown, Violations),
+    fallbacks: usize,
+    solver: SolverStats,
+    t_wall: std::time::Instant,
+) -> ClosedLoop {
+    let (t_s, v_mps, steps, energy, violations) = driven;
+    let soft_steps = steps.iter().filter(|s| s.slack_kmh > SLACK_USED_KMH).count();
+    let slack_max_kmh = steps.iter().map(|s| s.slack_kmh).fold(0.0, f64::max);
+    ClosedLoop {
+        horizon_m,
+        n_h,
+        regen: settings.regen,
+        beta_w: settings.beta_w,
+        trip_time_s: *t_s.last().unwrap(),
+        s_m: grid.s_m.clone(),
+        t_s,
+        v_mps,
+        v_lo_mps: grid.v_lo_mps.clone(),
+        v_hi_mps: grid.v_hi_mps.clone(),
+        v_ref_mps: grid.v_ref_mps.clone(),
+        alt_m: grid.alt_m.clone(),
+        steps,
+        energy,
+        violations,
+        fallbacks,
+        soft_steps,
+        slack_max_kmh,
+        solver,
+        wall_s: t_wall.elapsed().as_secs_f64(),
+    }
+}
+
 fn solver_stats(steps: &[StepRecord], qp: Option<&MpcQp>) -> SolverStats {
     let ms: Vec<f64> = steps.iter().filter(|s| s.status != StepStatus::Planned).map(|s| s.solve_ms).collect();
     let it: Vec<f64> = steps.iter().filter(|s| s.status != StepStatus::Planned).map(|s| s.iterations as f64).collect();
@@ -348,30 +388,7 @@ pub fn run_closed_loop(
         progress,
     );
     let solver = solver_stats(&steps, Some(&qp));
-    let soft_steps = steps.iter().filter(|s| s.slack_kmh > SLACK_USED_KMH).count();
-    let slack_max_kmh = steps.iter().map(|s| s.slack_kmh).fold(0.0, f64::max);
-    Ok(ClosedLoop {
-        horizon_m: settings.horizon_m,
-        n_h,
-        regen: settings.regen,
-        beta_w: settings.beta_w,
-        trip_time_s: *t_s.last().unwrap(),
-        s_m: grid.s_m.clone(),
-        t_s,
-        v_mps,
-        v_lo_mps: grid.v_lo_mps.clone(),
-        v_hi_mps: grid.v_hi_mps.clone(),
-        v_ref_mps: grid.v_ref_mps.clone(),
-        alt_m: grid.alt_m.clone(),
-        steps,
-        energy,
-        violations,
-        fallbacks,
-        soft_steps,
-        slack_max_kmh,
-        solver,
-        wall_s: t_wall.elapsed().as_secs_f64(),
-    })
+    Ok(record(&grid, settings, settings.horizon_m, n_h, (t_s, v_mps, steps, energy, violations), fallbacks, solver, t_wall))
 }
 
 /// The offline direct reference of this module: the QP of 4.42 over the whole cycle (N_H = all
@@ -442,30 +459,8 @@ pub fn offline_reference(
     let mut solver = solver_stats(&[], Some(&qp));
     solver.solve_ms_total = last_ms;
     solver.iterations_max = last_it;
-    let soft_steps = steps.iter().filter(|s| s.slack_kmh > SLACK_USED_KMH).count();
-    let slack_max_kmh = steps.iter().map(|s| s.slack_kmh).fold(0.0, f64::max);
-    Ok(ClosedLoop {
-        horizon_m: grid.s_m.last().unwrap() - grid.s_m[0],
-        n_h,
-        regen: settings.regen,
-        beta_w: settings.beta_w,
-        trip_time_s: *t_s.last().unwrap(),
-        s_m: grid.s_m.clone(),
-        t_s,
-        v_mps,
-        v_lo_mps: grid.v_lo_mps.clone(),
-        v_hi_mps: grid.v_hi_mps.clone(),
-        v_ref_mps: grid.v_ref_mps.clone(),
-        alt_m: grid.alt_m.clone(),
-        steps,
-        energy,
-        violations,
-        fallbacks,
-        soft_steps,
-        slack_max_kmh,
-        solver,
-        wall_s: t_wall.elapsed().as_secs_f64(),
-    })
+    let horizon_m = grid.s_m.last().unwrap() - grid.s_m[0];
+    Ok(record(&grid, settings, horizon_m, n_h, (t_s, v_mps, steps, energy, violations), fallbacks, solver, t_wall))
 }
 
 #[cfg(test)]
