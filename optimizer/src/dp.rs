@@ -348,6 +348,10 @@ impl DpSolution {
         for i in (0..n).rev() {
             if pts[i].mode == Mode::Shift {
                 gear[i] = next_gear;
+            } else if pts[i].mode == Mode::CoastNeutral {
+                // the point carries the gear it leaves; its step is in neutral
+                gear[i] = 0;
+                next_gear = 0;
             } else {
                 gear[i] = pts[i].gear as usize;
                 next_gear = gear[i];
@@ -371,7 +375,9 @@ impl DpSolution {
             // (`slip_fuel_g`): a node at the lock-up speed (v² linear in s over the step),
             // so the simulator slips only below it and drives with the closed clutch above.
             if let (Mode::Launch, Some(q), Some(pt)) = (p.mode, pts.get(i + 1), self.lockup_speeds.get(p.gear as usize)) {
-                let vl = *pt;
+                // a hair above the lock-up speed, so that the simulator, which slips while
+                // ω_in < ω_min, sees the clutch closed from this node on
+                let vl = *pt * (1.0 + 1e-6);
                 if vl > p.v_mps + 1e-6 && vl < q.v_mps - 1e-6 {
                     let f = (vl * vl - p.v_mps * p.v_mps) / (q.v_mps * q.v_mps - p.v_mps * p.v_mps);
                     push(p.s_m + f * (q.s_m - p.s_m), vl);
@@ -2208,23 +2214,7 @@ mod tests {
     /// never leaves its corridor.
     #[test]
     fn forward_simulator_replay_matches_dp_fuel_on_urban_delivery() {
-        replay_check(&[(1.0, 0.1, false, 0.0, 3300.0)]);
-    }
-
-    /// Known failure (session 3): with the two-phase launch (slip below the lock-up speed,
-    /// closed clutch above it, `slip_fuel_g`) the simulator replaying the plans of the wide
-    /// corridor needs less fuel than the DP: (4, 1, neutral) on 0–3.3 km 0.53 % (895.2 g DP,
-    /// 899.9 g sim), (4, 1, gear) on 9–12 km 0.62 % (650.5 g DP, 646.4 g sim); the benchmark
-    /// corridor's replay agrees within 0.23 %. The differences sit in the launch steps after
-    /// stops: the simulator's launch mode (`sim.rs`, outside the DP's files) books the fuel of a
-    /// slipping step at ω_min even where the gearbox input turns faster (the clutch then
-    /// delivers more work than the engine does — the defect the DP had until session 3), and
-    /// in one case stays in its launch mode up to the next gear change. Left for the
-    /// simulator's owner.
-    #[test]
-    #[ignore]
-    fn forward_simulator_replay_matches_dp_fuel_wide_corridor_launches() {
-        replay_check(&[(4.0, 1.0, true, 0.0, 3300.0), (4.0, 1.0, false, 9000.0, 12000.0)]);
+        replay_check(&[(1.0, 0.1, false, 0.0, 3300.0), (4.0, 1.0, true, 0.0, 3300.0), (4.0, 1.0, false, 9000.0, 12000.0)]);
     }
 
     fn replay_check(cases: &[(f64, f64, bool, f64, f64)]) {
