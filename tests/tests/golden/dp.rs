@@ -1,5 +1,5 @@
-//! Golden test of `corridor optimize dp` (thesis table 5.2) on a short cycle: 1340 m of the
-//! VECTO Urban Delivery cycle between two stops (`tests/cases/dp-short/README.md`) with the
+//! Golden test of `corridor optimize dp` (thesis table 5.2) on a short cycle: the first 3216 m
+//! of the VECTO Urban Delivery cycle, five stops (`tests/cases/dp-short/README.md`), with the
 //! sample-data statistics, all five table 5.2 scenarios. The savings table is compared as
 //! rounded CSV (solve times are left out: they are not reproducible). `GOLDEN_BLESS=1` rewrites
 //! `tests/cases/dp-short/expected/savings.csv`.
@@ -94,6 +94,15 @@ fn dp_savings_short_urban_delivery() {
     // Equal trip time: every solved row within 0.1 % of the benchmark.
     let ib = bench.iter().position(|b| b == "true").unwrap();
     assert_eq!(status[ib], "solved", "the benchmark must solve on this stretch");
+    // the thesis's pattern (table 5.2), independent of the blessed numbers: savings grow with
+    // v∆, and allowing neutral saves more than not at the same width
+    let row = |d: f64, n: bool| (0..df.height()).find(|&i| dv[i] == d && (neutral[i] == "true") == n).unwrap();
+    for n in [false, true] {
+        assert!(sav[row(4.0, n)] > sav[row(2.0, n)] && sav[row(2.0, n)] > 0.0, "savings grow with v∆ (neutral {n})");
+    }
+    for d in [2.0, 4.0] {
+        assert!(sav[row(d, true)] > sav[row(d, false)], "neutral saves more at v∆ = {d}");
+    }
     let tb = time[ib];
     for i in 0..df.height() {
         if status[i] == "solved" {
