@@ -2088,6 +2088,8 @@ mod tests {
     /// Grid convergence on the first 3.3 km of Urban Delivery (benchmark corridor, four
     /// 10 km/h stops with launches, where session 2's launch model created energy in
     /// proportion to ∆s): halving ∆v and ∆s moves fuel and trip time < 0.5 % at a fixed β.
+    /// Measured with the session 2 solver: 1144.5 g vs 1159.8 g (1.3 %, the finer grid dearer,
+    /// cost 1508.3 vs 1522.8), so this fails on that defect; now 1160.1 vs 1157.9 g.
     #[test]
     fn grid_convergence_urban_delivery_stretch() {
         let p = pt();
