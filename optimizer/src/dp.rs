@@ -892,6 +892,70 @@ impl<'a> DpSolver<'a> {
         }
     }
 
+    /// A greedy full-torque launch from stage k at speed v (a pinned point): start in the gear
+    /// whose full torque reaches the highest speed at the next stage, keep it while it can
+    /// pull through the next step (closed or slipping clutch), then change to the gear with the
+    /// largest full-torque wheel force at the speed where the change ends, rolling for τ_g with
+    /// open clutch as the DP's gear change does (passes over stages recorded). Speeds above the
+    /// upper bound are held at it, and the launch ends there (so at the next pinned point at
+    /// the latest) or when no gear pulls. Returns (stage, speed) of every stage passed, and
+    /// for a gear change also its end speed on the two stages around its end (the grids 5.23
+    /// interpolates on); a stage may appear more than once.
+    fn launch_envelope(&self, k: usize, v: f64) -> Vec<(usize, f64)> {
+        let dv = self.settings.dv_mps;
+        let last = self.stages.len() - 1;
+        let full = |g: usize, v: f64, d: f64, grade: f64| self.step_full_torque(g, v, d, grade).map(|st| st.v_end);
+        let best_gear = |v: f64, d: f64, grade: f64| {
+            (1..=self.n_gears).filter_map(|g| full(g, v, d, grade).map(|ve| (g, ve))).max_by(|a, b| a.1.total_cmp(&b.1))
+        };
+        let mut out = Vec::new();
+        let (mut i, mut v) = (k, v);
+        let Some((mut g, _)) = best_gear(v, self.stages[i].d_m, self.stages[i].grade) else { return out };
+        while i < last && out.len() < 10_000 {
+            let st = &self.stages[i];
+            if let Some(ve) = full(g, v, st.d_m, st.grade) {
+                i += 1;
+                v = ve;
+            } else {
+                // change gear: roll for τ_g, then the strongest gear pulls for the rest of the step
+                let Some(end) = self.shift_end(i, v) else { break };
+                for (j, &vp) in end.passes[..end.n_passes].iter().enumerate() {
+                    out.push((i + 1 + j, vp));
+                }
+                let stn = &self.stages[end.n];
+                let rest = (1.0 - end.lambda) * stn.d_m;
+                let Some((h, ve)) = (1..=self.n_gears)
+                    .filter(|&h| h != g && self.usable(h, end.v_end))
+                    .filter_map(|h| {
+                        if rest <= 1e-9 {
+                            return Some((h, end.v_end));
+                        }
+                        full(h, end.v_end, rest, stn.grade).map(|ve| (h, ve))
+                    })
+                    .max_by(|a, b| a.1.total_cmp(&b.1))
+                else {
+                    break;
+                };
+                // 5.23 interpolates the cost-to-go at the shift's end speed on stages n and n + 1
+                // (bilinear), so that speed must lie on both grids, however fast the new gear
+                // pulls over the rest of stage n
+                out.push((end.n, end.v_end));
+                out.push((end.n + 1, end.v_end.min(ve)));
+                g = h;
+                i = end.n + 1;
+                v = ve;
+            }
+            let top = self.stages[i].top(dv).max(self.stages[i].v0);
+            let at_top = v >= top - V_TOL;
+            v = v.min(top);
+            out.push((i, v));
+            if at_top {
+                break; // also at the next pinned point, whose single speed is its top
+            }
+        }
+        out
+    }
+
     /// Fuel of a gear change from gear `from` at speed v to `to` ending at v_end (5.24, 5.13).
     fn shift_fuel_g(&self, from: usize, v: f64, to: usize, v_end: f64) -> Option<f64> {
         if to == 0 || to == from {
@@ -1319,6 +1383,15 @@ impl<'a> DpSolver<'a> {
             // A residual piece (after a gear change ending between stages) is no stored state:
             // its transition is optimised at the actual state against J_k+1.
             let mut action = if residual { None } else { self.lookup(k, v, g, &t.u[k]) };
+            // A gear change looked up at a grid neighbour may end, from the actual (off-grid)
+            // speed, below the grids it is valued on (5.23): then it is re-chosen below like any
+            // control that cannot be applied.
+            if let Some(Action::Shift { to }) = action {
+                let valued = self.shift_end(k, v).and_then(|end| self.interp_shift(&end, to, beta, &t.jns[end.n], &t.j[end.n + 1]));
+                if valued.is_none() {
+                    action = None;
+                }
+            }
             // A non-shift control that cannot be applied at the actual state, with no other
             // non-shift transition either (e.g. coasting in neutral into a stop): a gear change
             // at the actual state, against the stored tables.
@@ -1512,8 +1585,58 @@ struct ShiftTables<'t> {
 /// `repair_lower_bound` does the same with the point-mass model at P_max, which knows neither
 /// the gearbox losses nor c_m; on the 4.3 % climb of Urban Delivery at 84 km/h (≈ 330 kW of
 /// road load for the 250 kW truck, ≈ 245 kW at the wheels) its envelope is still out of reach.
-/// Stop points (v_lo = v_hi) are left alone. Returns the number of points lowered.
+/// Stop points (v_lo = v_hi) are left alone.
+///
+/// That per-step test lets the gear change freely between steps, which a launch cannot: leaving
+/// a pinned point (a stop at the chapter 5 stop speed, or the start) the truck runs a low gear
+/// to its top engine speed and then rolls for τ_g with the clutch open (5.3.5) before the next
+/// gear pulls. So from every pinned point a greedy full-torque launch is simulated with the
+/// DP's own transitions ([`launch_envelope`](DpSolver::launch_envelope)) until it reaches the
+/// upper bound or the next pinned point, and v_lo is lowered to two grid steps below it where it
+/// lies higher (the DP interpolates between two grid speeds, both of which must be feasible).
+/// VECTO Construction stops at 13 119 m on a −3.4 % grade and asks 22 km/h ten metres later:
+/// the 60 %-power point-mass rise of the builder, which the per-step test passes, but a launch
+/// with its gear changes reaches it only later. Returns the number of points lowered.
 pub fn repair_lower_bound(corridor: &mut Corridor, powertrain: &Powertrain, settings: &DpSettings) -> crate::Result<usize> {
+    let mut n = repair_launches(corridor, powertrain, settings)?;
+    n += repair_steps(corridor, powertrain, settings)?;
+    Ok(n)
+}
+
+/// The launch part of [`repair_lower_bound`].
+fn repair_launches(corridor: &mut Corridor, powertrain: &Powertrain, settings: &DpSettings) -> crate::Result<usize> {
+    // The launch is simulated on a copy whose lower bound does not constrain it (pinned points
+    // kept), so that the shift's passes are not cut off by the very bound being repaired.
+    let mut relaxed = corridor.clone();
+    for k in 0..relaxed.len() {
+        if relaxed.v_lo_mps[k] < relaxed.v_hi_mps[k] - V_TOL {
+            relaxed.v_lo_mps[k] = relaxed.v_lo_mps[k].min(0.05);
+        }
+    }
+    let solver = DpSolver::new(&relaxed, powertrain, DpSettings { fuel_table_points: 0, parallel: false, ..settings.clone() })?;
+    if solver.stages.len() != corridor.len() || solver.stages.iter().zip(&corridor.s_m).any(|(st, s)| (st.s_m - s).abs() > 1e-6) {
+        return Ok(0); // the DP's stages are not the corridor's points: nothing to map onto
+    }
+    let margin = 2.0 * settings.dv_mps;
+    let mut n = 0;
+    for k in 0..corridor.len().saturating_sub(1) {
+        let pinned = corridor.v_lo_mps[k] >= corridor.v_hi_mps[k] - V_TOL && corridor.v_lo_mps[k] > 0.0;
+        if !pinned {
+            continue;
+        }
+        for (i, v) in solver.launch_envelope(k, corridor.v_lo_mps[k]) {
+            let lo = (v - margin).max(0.05).min(corridor.v_hi_mps[i]);
+            if corridor.v_lo_mps[i] < corridor.v_hi_mps[i] - V_TOL && corridor.v_lo_mps[i] > lo {
+                corridor.v_lo_mps[i] = lo;
+                n += 1;
+            }
+        }
+    }
+    Ok(n)
+}
+
+/// The per-step part of [`repair_lower_bound`].
+fn repair_steps(corridor: &mut Corridor, powertrain: &Powertrain, settings: &DpSettings) -> crate::Result<usize> {
     let solver = DpSolver::new(corridor, powertrain, DpSettings { fuel_table_points: 0, ..settings.clone() })?;
     let mut n = 0;
     for k in 0..corridor.len().saturating_sub(1) {
@@ -2019,17 +2142,75 @@ mod tests {
 
     /// The chapter 5 corridor of the whole VECTO Urban Delivery cycle, cut to [s0, s1].
     fn urban_delivery_corridor(dv_kmh: f64, nsigma: f64, s0: f64, s1: f64) -> Corridor {
+        cycle_corridor("UrbanDelivery", dv_kmh, nsigma, s0, s1)
+    }
+
+    /// The study's chapter 5 corridor of a committed VECTO cycle, cut to [s0, s1].
+    fn cycle_corridor(name: &str, dv_kmh: f64, nsigma: f64, s0: f64, s1: f64) -> Corridor {
         use crate::corridor::{CorridorSettings, build_corridor};
         use crate::cycle::ReferenceCycle;
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
         let vehicle = Vehicle::load("thesis-ch5").unwrap();
-        let cycle = ReferenceCycle::from_vdri_file(&root.join("sample-data/cycles/vecto/UrbanDelivery.vdri")).unwrap();
+        let cycle = ReferenceCycle::from_vdri_file(&root.join(format!("sample-data/cycles/vecto/{name}.vdri"))).unwrap();
         // as the study: the lower bound lowered where full power cannot follow it
         let cs = CorridorSettings { repair_lower_bound: true, ..CorridorSettings::chapter5(dv_kmh, nsigma).unwrap() };
         let mut c = build_corridor(&cycle, &crate::stats::sample_decel_table(), &vehicle.force, &cs).unwrap().corridor;
         repair_lower_bound(&mut c, vehicle.powertrain.as_ref().unwrap(), &DpSettings::default()).unwrap();
         let keep: Vec<usize> = (0..c.len()).filter(|&i| c.s_m[i] >= s0 - 1e-9 && c.s_m[i] <= s1 + 1e-9).collect();
         c.select(&keep)
+    }
+
+    /// The forward pass re-checks a gear change it looks up at a grid neighbour: on VECTO
+    /// Regional Delivery at (4, 1, neutral) the 13 → 14 upshift stored for 18.5 m/s at 7640 m,
+    /// started from the actual 18.46 m/s, ends 1.6 m before the next stage below its grid, where
+    /// no transition reaches it (it was reported "infeasible at 7658 m").
+    #[test]
+    fn forward_pass_rechecks_a_looked_up_gear_change() {
+        let c = cycle_corridor("RegionalDelivery", 4.0, 1.0, 0.0, 8_000.0);
+        let p = pt();
+        let sol = DpSolver::new(&c, &p, DpSettings { allow_neutral: true, ..Default::default() }).unwrap().solve();
+        assert_eq!(sol.status, DpStatus::Solved);
+        assert_inside(&c, &sol);
+    }
+
+    /// A launch the per-step repair passes but the gearbox cannot follow: VECTO Construction
+    /// stops at 13 119 m on a −3.4 % grade and the 60 %-power rise of the benchmark corridor
+    /// asks 28 km/h 20 m later; every gear that pulls from 10 km/h runs out of engine speed
+    /// first, and the 1 s gear change costs the rest. Without the launch repair the benchmark
+    /// is infeasible at the stop; with it, it solves inside the (repaired) corridor, lowered
+    /// only just after the stop.
+    #[test]
+    fn launch_repair_makes_a_downhill_restart_feasible() {
+        use crate::corridor::{CorridorSettings, build_corridor};
+        use crate::cycle::ReferenceCycle;
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+        let vehicle = Vehicle::load("thesis-ch5").unwrap();
+        let p = vehicle.powertrain.as_ref().unwrap();
+        let cycle = ReferenceCycle::from_vdri_file(&root.join("sample-data/cycles/vecto/Construction.vdri")).unwrap();
+        let cs = CorridorSettings { repair_lower_bound: true, ..CorridorSettings::chapter5(1.0, 0.1).unwrap() };
+        let full = build_corridor(&cycle, &crate::stats::sample_decel_table(), &vehicle.force, &cs).unwrap().corridor;
+        let keep: Vec<usize> = (0..full.len()).filter(|&i| (13_100.0..=13_300.0).contains(&full.s_m[i])).collect();
+        let st = DpSettings::default();
+        let mut steps_only = full.select(&keep);
+        repair_steps(&mut steps_only, p, &st).unwrap();
+        let sol = DpSolver::new(&steps_only, p, st.clone()).unwrap().solve();
+        assert!(matches!(sol.status, DpStatus::Infeasible { at_s_m } if (at_s_m - 13_120.0).abs() < 1.0), "{:?}", sol.status);
+        let mut repaired = full.select(&keep);
+        let n = repair_lower_bound(&mut repaired, p, &st).unwrap();
+        assert!(n >= 1);
+        let sol = DpSolver::new(&repaired, p, st.clone()).unwrap().solve();
+        assert_eq!(sol.status, DpStatus::Solved);
+        assert_inside(&repaired, &sol);
+        // Lowered only just after the stop, and by less than the speed a 1 s roll with open
+        // clutch can lose against a launch at full torque (≈ 1 m/s at ≈ 1 m/s²).
+        for i in 0..repaired.len() {
+            let lowered = steps_only.v_lo_mps[i] - repaired.v_lo_mps[i];
+            assert!(lowered >= 0.0);
+            if lowered > 0.0 {
+                assert!((13_120.0..=13_200.0).contains(&repaired.s_m[i]) && lowered < 1.0, "lowered {lowered} m/s at {} m", repaired.s_m[i]);
+            }
+        }
+        assert!((0..repaired.len()).any(|i| repaired.v_lo_mps[i] < steps_only.v_lo_mps[i]));
     }
 
     /// The launch model: the chapter 5 corridor from the 10 km/h start of Urban Delivery asks
@@ -2191,3 +2372,6 @@ mod tests {
         eprintln!("study {:.1} s", t_all.elapsed().as_secs_f64());
     }
 }
+
+
+
