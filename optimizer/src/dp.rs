@@ -1384,11 +1384,18 @@ impl<'a> DpSolver<'a> {
             // its transition is optimised at the actual state against J_k+1.
             let mut action = if residual { None } else { self.lookup(k, v, g, &t.u[k]) };
             // A gear change looked up at a grid neighbour may end, from the actual (off-grid)
-            // speed, below the grids it is valued on (5.23): then it is re-chosen below like any
-            // control that cannot be applied.
+            // speed, where neither 5.23 values it nor any transition of the residual piece
+            // reaches stage n + 1: then it is re-chosen below like any control that cannot be
+            // applied. (A residual under 1 m is rolled at constant speed, see below.)
             if let Some(Action::Shift { to }) = action {
-                let valued = self.shift_end(k, v).and_then(|end| self.interp_shift(&end, to, beta, &t.jns[end.n], &t.j[end.n + 1]));
-                if valued.is_none() {
+                let doable = self.shift_end(k, v).is_some_and(|end| {
+                    if self.interp_shift(&end, to, beta, &t.jns[end.n], &t.j[end.n + 1]).is_some() {
+                        return true;
+                    }
+                    let d_res = (1.0 - end.lambda) * self.stages[end.n].d_m;
+                    end.lambda < 1.0 - 1e-9 && (d_res < 1.0 || self.reoptimise(end.n, end.v_end, to, d_res, beta, t).is_some())
+                });
+                if !doable {
                     action = None;
                 }
             }
