@@ -127,10 +127,56 @@ impl CorridorLookup {
     }
 }
 
+/// Largest gap between a bound and its chord inside a step that the grid accepts, m/s
+/// (0.5 km/h).
+pub const BEND_TOL_MPS: f64 = 0.5 / 3.6;
+
+/// Inserts nodes where the corridor bends away from the chord between two nodes. The QP sees
+/// the bounds only at the nodes and the plant moves roughly linearly in K between them, so where
+/// v_hi between two nodes lies below their chord (linear in K) — the end of a drop, the bottom
+/// of a notch such as a one-metre 10 km/h row of a VECTO cycle — or v_lo above it (the end of a
+/// rise), the plant leaves the corridor inside the step (17 km/h at a notch of VECTO Municipal
+/// Utility with 20 m nodes). Each pass splits every step at its corridor point of largest gap
+/// when that exceeds [`BEND_TOL_MPS`]; at most 8 passes.
+fn refine_at_bends(lookup: &CorridorLookup, s_m: &mut Vec<f64>) {
+    let c = lookup.corridor();
+    for _ in 0..8 {
+        let mut add = Vec::new();
+        let mut p = 0; // first corridor point not before the step's start
+        for w in s_m.windows(2) {
+            let (s0, s1) = (w[0], w[1]);
+            let ((lo0, hi0), (lo1, hi1)) = (lookup.bounds_mps(s0), lookup.bounds_mps(s1));
+            while p < c.s_m.len() && c.s_m[p] <= s0 {
+                p += 1;
+            }
+            let mut worst = (BEND_TOL_MPS, None);
+            let mut q = p;
+            while q < c.s_m.len() && c.s_m[q] < s1 {
+                let x = (c.s_m[q] - s0) / (s1 - s0);
+                let chord = |a: f64, b: f64| (a * a + x * (b * b - a * a)).max(0.0).sqrt();
+                let gap = (chord(hi0, hi1) - c.v_hi_mps[q]).max(c.v_lo_mps[q] - chord(lo0, lo1));
+                if gap > worst.0 && c.s_m[q] - s0 >= 0.5 && s1 - c.s_m[q] >= 0.5 {
+                    worst = (gap, Some(c.s_m[q]));
+                }
+                q += 1;
+            }
+            if let Some(s) = worst.1 {
+                add.push(s);
+            }
+        }
+        if add.is_empty() {
+            return;
+        }
+        s_m.extend(add);
+        s_m.sort_by(|a, b| a.total_cmp(b));
+    }
+}
+
 /// The MPC grid over a whole corridor.
 #[derive(Debug, Clone)]
 pub struct MpcGrid {
-    /// Node positions, m (first and last corridor point, every stop, and ≤ ∆s apart).
+    /// Node positions, m (first and last corridor point, every stop, ≤ ∆s apart, and more
+    /// where the bounds bend away from the chord between nodes, see [`BEND_TOL_MPS`]).
     pub s_m: Vec<f64>,
     /// Corridor bounds at the nodes, m/s.
     pub v_lo_mps: Vec<f64>,
@@ -174,6 +220,7 @@ impl MpcGrid {
             }
         }
         let stops = lookup.stops_m();
+        refine_at_bends(&lookup, &mut s_m);
         let n_nodes = s_m.len();
         let mut grid = MpcGrid {
             v_lo_mps: Vec::with_capacity(n_nodes),
@@ -271,9 +318,43 @@ mod tests {
         assert!(g.is_stop[i] && g.k_hi_j[i] == 0.0);
         for j in 0..g.n_steps() {
             let l = g.step_len_m(j);
-            assert!(l <= 20.0 + 1e-9 && l > 19.0, "step {j} has {l} m");
+            // the corridor jumps between the stops and v_lo = 14 m/s from one point to the next
+            // (450–460 m, 990–1000 m), bends the grid refines: steps split there, others regular
+            let near_stop = (420.0..=480.0).contains(&g.s_m[j]) || g.s_m[j] >= 960.0;
+            assert!(l <= 20.0 + 1e-9 && (l > 19.0 || near_stop), "step {j} at {} has {l} m", g.s_m[j]);
         }
+        assert!(g.s_m.contains(&460.0));
         assert_eq!(*g.s_m.last().unwrap(), 1000.0);
+    }
+
+    /// A one-metre notch in the upper bound between two 20 m nodes (VECTO Municipal Utility has
+    /// a 10 km/h row of 1 m between 64.8 and 27.2 km/h) gets a node of its own, and afterwards
+    /// no corridor point lies further from the chord between its nodes than the tolerance.
+    #[test]
+    fn grid_refines_where_the_bounds_bend() {
+        let mut c = flat_corridor(1000.0, 15.0, 1.0);
+        let i = c.s_m.iter().position(|&s| s >= 505.0).unwrap();
+        let notch = c.s_m[i];
+        c.v_hi_mps[i] = 3.0;
+        c.v_lo_mps[i] = 2.0;
+        let m = ForceModel::default();
+        let g = MpcGrid::new(&c, &m, 20.0, 1.0).unwrap();
+        assert!(g.s_m.contains(&notch), "no node at the notch {notch}: {:?}", &g.s_m[20..30]);
+        assert!((g.v_hi_mps[g.s_m.iter().position(|&s| s == notch).unwrap()] - 3.0).abs() < 1e-9);
+        for j in 0..g.n_steps() {
+            let (s0, s1) = (g.s_m[j], g.s_m[j + 1]);
+            for q in 0..c.s_m.len() {
+                if c.s_m[q] > s0 && c.s_m[q] < s1 {
+                    let x = (c.s_m[q] - s0) / (s1 - s0);
+                    let chord = |a: f64, b: f64| (a * a + x * (b * b - a * a)).sqrt();
+                    assert!(chord(g.v_hi_mps[j], g.v_hi_mps[j + 1]) - c.v_hi_mps[q] <= BEND_TOL_MPS + 1e-9);
+                    assert!(c.v_lo_mps[q] - chord(g.v_lo_mps[j], g.v_lo_mps[j + 1]) <= BEND_TOL_MPS + 1e-9);
+                }
+            }
+        }
+        // a flat corridor needs no extra node
+        let flat = MpcGrid::new(&flat_corridor(1000.0, 15.0, 1.0), &m, 20.0, 1.0).unwrap();
+        assert_eq!(flat.n_nodes(), 51);
     }
 
     #[test]

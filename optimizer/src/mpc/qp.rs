@@ -684,7 +684,10 @@ mod tests {
         assert!(s.usable(), "{:?}", s.status);
         // it accelerates with full power (force-limited below 10 m/s, here the power limit)
         assert!(s.controls[0].f_t_n > 0.999 * model.max_tractive_force(k0), "{:?}", s.controls[0]);
-        assert!(s.slack_lo_j[4] > 1e5, "{:?}", s.slack_lo_j);
+        // slack j belongs to node j + 1; the jump at 100 m is a node (the grid also refines
+        // the bend at 90 m)
+        let j100 = g2.s_m.iter().position(|&x| x == 100.0).unwrap() - 1;
+        assert!(s.slack_lo_j[j100] > 1e5, "{:?}", s.slack_lo_j);
         // the L1 penalty minimises the total excursion: here it pays to run above v_hi before
         // the jump (K_u slack at nodes 2–4) to be less far below v_lo at the 11 nodes after it
         let total = |x: &QpSolution| x.slack_lo_j.iter().chain(&x.slack_hi_j).sum::<f64>();
