@@ -1722,13 +1722,15 @@ pub const REPAIR_MARGIN_MPS: f64 = 0.1;
 /// to its top engine speed and then rolls for τ_g with the clutch open (5.3.5) before the next
 /// gear pulls. So from every pinned point a greedy full-torque launch is simulated with the
 /// DP's own transitions ([`launch_envelope`](DpSolver::launch_envelope)) until it reaches the
-/// upper bound or the next pinned point, and v_lo is lowered to two grid steps below it where it
-/// lies higher (the DP interpolates between two grid speeds, both of which must be feasible).
-/// VECTO Construction stops at 13 119 m on a −3.4 % grade and asks 22 km/h ten metres later:
-/// the 60 %-power point-mass rise of the builder, which the per-step test passes, but a launch
-/// with its gear changes reaches it only later. Returns the number of points lowered.
+/// upper bound or the next pinned point; where a DP over just that stretch finds no way through,
+/// v_lo is lowered to [`REPAIR_MARGIN_MPS`] below the launch where it lies higher (launches
+/// the DP gets through on its own, with a lower gear slipping longer say, keep their bound).
+/// VECTO Construction stops at 9236 m on a −5.4 % grade and its 60 %-power rise, which the
+/// per-step test passes, asks more than a launch with its gear changes reaches. The per-step
+/// test runs before and again after the launches. Returns the number of points lowered.
 pub fn repair_lower_bound(corridor: &mut Corridor, powertrain: &Powertrain, settings: &DpSettings) -> crate::Result<usize> {
-    let mut n = repair_launches(corridor, powertrain, settings)?;
+    let mut n = repair_steps(corridor, powertrain, settings)?;
+    n += repair_launches(corridor, powertrain, settings)?;
     n += repair_steps(corridor, powertrain, settings)?;
     Ok(n)
 }
@@ -1747,14 +1749,25 @@ fn repair_launches(corridor: &mut Corridor, powertrain: &Powertrain, settings: &
     if solver.stages.len() != corridor.len() || solver.stages.iter().zip(&corridor.s_m).any(|(st, s)| (st.s_m - s).abs() > 1e-6) {
         return Ok(0); // the DP's stages are not the corridor's points: nothing to map onto
     }
-    let margin = 2.0 * settings.dv_mps;
+    // as the per-step repair, a margin independent of the grid, so that every grid solves the
+    // same corridor (each stage's grid holds v_lo itself, see `grid_includes_bounds`)
+    let margin = REPAIR_MARGIN_MPS;
     let mut n = 0;
     for k in 0..corridor.len().saturating_sub(1) {
         let pinned = corridor.v_lo_mps[k] >= corridor.v_hi_mps[k] - V_TOL && corridor.v_lo_mps[k] > 0.0;
         if !pinned {
             continue;
         }
-        for (i, v) in solver.launch_envelope(k, corridor.v_lo_mps[k]) {
+        let envelope = solver.launch_envelope(k, corridor.v_lo_mps[k]);
+        let Some(end) = envelope.iter().map(|&(i, _)| i).max() else { continue };
+        // The greedy launch is only a sufficient path: where the DP itself gets through the
+        // launch's stretch (a lower gear slipping longer, say) the bound stays as built.
+        let stretch: Vec<usize> = (k..=(end + 2).min(corridor.len() - 1)).collect();
+        let local = DpSolver::new(&corridor.select(&stretch), powertrain, DpSettings { parallel: false, ..settings.clone() })?;
+        if local.solve().status == DpStatus::Solved {
+            continue;
+        }
+        for (i, v) in envelope {
             let lo = (v - margin).max(0.05).min(corridor.v_hi_mps[i]);
             if corridor.v_lo_mps[i] < corridor.v_hi_mps[i] - V_TOL && corridor.v_lo_mps[i] > lo {
                 corridor.v_lo_mps[i] = lo;
@@ -2334,11 +2347,12 @@ mod tests {
     }
 
     /// A launch the per-step repair passes but the gearbox cannot follow: VECTO Construction
-    /// stops at 13 119 m on a −3.4 % grade and the 60 %-power rise of the benchmark corridor
-    /// asks 28 km/h 20 m later; every gear that pulls from 10 km/h runs out of engine speed
-    /// first, and the 1 s gear change costs the rest. Without the launch repair the benchmark
+    /// stops at 9236 m on a −5.4 % grade and the 60 %-power rise of the benchmark corridor
+    /// asks 64 km/h soon after; every gear that pulls from 10 km/h runs out of engine speed
+    /// first, and the 1 s gear changes cost the rest. Without the launch repair the benchmark
     /// is infeasible at the stop; with it, it solves inside the (repaired) corridor, lowered
-    /// only just after the stop.
+    /// only after the stop. (In session 2 the stop at 13 119 m failed the same way; the grid
+    /// that holds the bounds now passes that one.)
     #[test]
     fn launch_repair_makes_a_downhill_restart_feasible() {
         use crate::corridor::{CorridorSettings, build_corridor};
@@ -2349,12 +2363,12 @@ mod tests {
         let cycle = ReferenceCycle::from_vdri_file(&root.join("sample-data/cycles/vecto/Construction.vdri")).unwrap();
         let cs = CorridorSettings { repair_lower_bound: true, ..CorridorSettings::chapter5(1.0, 0.1).unwrap() };
         let full = build_corridor(&cycle, &crate::stats::sample_decel_table(), &vehicle.force, &cs).unwrap().corridor;
-        let keep: Vec<usize> = (0..full.len()).filter(|&i| (13_100.0..=13_300.0).contains(&full.s_m[i])).collect();
+        let keep: Vec<usize> = (0..full.len()).filter(|&i| (9_100.0..=9_500.0).contains(&full.s_m[i])).collect();
         let st = DpSettings::default();
         let mut steps_only = full.select(&keep);
         repair_steps(&mut steps_only, p, &st).unwrap();
         let sol = DpSolver::new(&steps_only, p, st.clone()).unwrap().solve();
-        assert!(matches!(sol.status, DpStatus::Infeasible { at_s_m } if (at_s_m - 13_120.0).abs() < 1.0), "{:?}", sol.status);
+        assert!(matches!(sol.status, DpStatus::Infeasible { at_s_m } if (at_s_m - 9_240.0).abs() < 1.0), "{:?}", sol.status);
         let mut repaired = full.select(&keep);
         let n = repair_lower_bound(&mut repaired, p, &st).unwrap();
         assert!(n >= 1);
@@ -2367,7 +2381,7 @@ mod tests {
             let lowered = steps_only.v_lo_mps[i] - repaired.v_lo_mps[i];
             assert!(lowered >= 0.0);
             if lowered > 0.0 {
-                assert!((13_120.0..=13_200.0).contains(&repaired.s_m[i]) && lowered < 1.0, "lowered {lowered} m/s at {} m", repaired.s_m[i]);
+                assert!((9_240.0..=9_400.0).contains(&repaired.s_m[i]) && lowered < 1.0, "lowered {lowered} m/s at {} m", repaired.s_m[i]);
             }
         }
         assert!((0..repaired.len()).any(|i| repaired.v_lo_mps[i] < steps_only.v_lo_mps[i]));
