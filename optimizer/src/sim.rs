@@ -881,17 +881,6 @@ impl<'a> Sim<'a> {
     }
 
     fn powertrain_step(&mut self, p: &'a Powertrain, k: usize, ds: f64, grade: f64, target: f64) -> (Step, Mode) {
-        // A launch that ends at this node (the slipping gear's speed has reached ω_min): the
-        // clutch closes here and the engine is raised from ω_min to the gear's speed (5.13),
-        // whatever follows, also a gear change starting at this very node. The DP books it the
-        // same way, at the end of its launch step; without this a launch followed at once by an
-        // upshift would be charged only ω_min → ω of the new gear.
-        if self.gear >= 1 && self.v > 0.0 && self.open_clutch.is_none() && self.shift_left_s <= 0.0 {
-            let w = p.engine_speed_radps(self.gear, self.v);
-            if w >= p.min_speed_radps() && (self.omega - p.min_speed_radps()).abs() < 1e-9 && self.omega < w - 1e-9 && p.gear_feasible(self.gear, self.v) {
-                self.set_engine_speed(w);
-            }
-        }
         if self.controls.is_some_and(|c| c[k] == StepControl::OpenClutch) && self.v > 0.0 {
             return self.open_clutch_step(p, k, ds, grade, target);
         }
