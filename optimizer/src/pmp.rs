@@ -1071,6 +1071,12 @@ fn link_coast_inner(sec: &Section, b: &Built, lo: usize, hi: usize) -> Option<(u
     }
     let (wa, runa, ra) = eval(a);
     if ra >= 0.0 {
+        // even the earliest exit arrives with ψ too high: it may graze K_l on the way
+        if ra > 1e-3 {
+            if let Some(chain) = graze_lower(sec, &runa) {
+                return Some((wa, chain.0, chain.1));
+            }
+        }
         return Some((wa, runa, ra));
     }
     let (wz, runz, rz) = eval(z);
@@ -1094,6 +1100,7 @@ fn link_coast_inner(sec: &Section, b: &Built, lo: usize, hi: usize) -> Option<(u
     if best.2.abs() <= 1e-3 {
         return Some(best);
     }
+    trace!("no root on [{}, {}]: late side {:?} at {} psi {} res {}; early side {:?} at {} k {} res {}", sec.s(lo), sec.s(hi), best.1.event, best.1.ev_s, best.1.ev_psi, best.2, last_a.1.event, last_a.1.ev_s, last_a.1.ev_k, last_a.2);
     // The coast touches K_u at a corner where the bound stops needing braking (it rises or
     // flattens out right after): a touch point, where ψ may jump up (4.32 with h_K = −1 for the
     // upper bound), so arriving with ψ above the braking label closes the link.
@@ -1111,6 +1118,12 @@ fn link_coast_inner(sec: &Section, b: &Built, lo: usize, hi: usize) -> Option<(u
     if last_a.1.event == Event::Lower {
         if let Some(chain) = touch_lower(sec, &last_a.1) {
             return Some((last_a.0, chain.0, chain.1));
+        }
+        // The early side crosses K_l and a coast continued from its crossing point crosses it
+        // again; the late side (the boundary exit) grazes K_l instead: the jump of ψ is at
+        // its touch point, and the coast from there is the same K(s) with a lower ψ.
+        if let Some(chain) = graze_lower(sec, &best.1) {
+            return Some((best.0, chain.0, chain.1));
         }
     }
     Some(best)
@@ -1145,6 +1158,30 @@ fn shoot_psi(sec: &Section, w: usize, k0: f64, lo: f64, hi: f64) -> Option<(Link
         }
     }
     Some(best)
+}
+
+/// A coast that grazes K_l at one of its grid samples and arrives on a braking arc of K_u with
+/// ψ above the label: ψ jumps down at the touch point (4.32, h_K = +1 for the lower bound) and
+/// the coast from there is shot on ψ(s⁺) ∈ (0, ψ(s⁻)) so that it arrives with ψ at the label.
+/// Returns the merged run and its residual when the shooting closes.
+fn graze_lower(sec: &Section, late: &LinkRun) -> Option<(LinkRun, f64)> {
+    if !matches!(late.event, Event::Upper { .. }) {
+        return None;
+    }
+    let gap = |&(w, k, _): &(usize, f64, f64)| (k - sec.path.k_lo[w]) / sec.path.k_lo[w].max(1.0);
+    let (idx, &(w, k, psi)) = late.samples.iter().enumerate().filter(|(_, x)| x.0 + 1 < sec.n() && sec.path.k_lo[x.0] > 0.0).min_by(|a, b| gap(a.1).total_cmp(&gap(b.1)))?;
+    let kl = sec.path.k_lo[w];
+    if (k - kl).abs() > 1e-6 * sec.path.k_hi[w].max(1.0) + LOWER_TOL * kl {
+        return None;
+    }
+    let (run, r) = shoot_psi(sec, w, k, 1e-9, psi.clamp(2e-9, 1.0 - 1e-9))?;
+    trace!("graze_lower at {} k {k} kl {kl} psi {psi} -> {:?} at {} res {r}", sec.s(w), run.event, run.ev_s);
+    if r.abs() > 1e-3 {
+        return None;
+    }
+    let mut samples: Vec<(usize, f64, f64)> = late.samples[..=idx].to_vec();
+    samples.extend(run.samples.iter().copied());
+    Some((LinkRun { samples, ..run }, r))
 }
 
 /// Continues a coasting link that touches K_l at its event with a negative jump of ψ; returns
@@ -1721,6 +1758,67 @@ pub(crate) mod urban {
         assert!(dt.abs() < 0.002, "trip time {:+.3} %", 100.0 * dt);
     }
 
+    /// Coasts that must reach a friction-braking arc of K_u with ψ = 0 but can only decay ψ by a
+    /// few per cent on the way (ψ' = c_a (ψ − (v_s/v)³)) graze K_l, where ψ jumps down (4.32).
+    /// Sections 2, 4, 6 and 7 of the (4 km/h, 1) corridor at v_s = 40 km/h were `approximate`
+    /// before that touch point was shot on; now they are `solved` and satisfy the necessary
+    /// conditions, with the negative jump on K_l.
+    #[test]
+    fn coasts_grazing_the_lower_bound_close_with_a_negative_jump() {
+        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
+        let (c, force) = urban_corridor(4.0, 1.0);
+        for sec in [2, 4, 6, 7] {
+            let part = slice(&c, sec, sec);
+            let p = pmp::solve(&part, &force, &PmpSettings::new(Beta::Constant(force.beta_for_speed(40.0 / 3.6)), false)).unwrap();
+            assert_eq!(p.sections[0].status, SectionStatus::Solved, "section {sec}");
+            crate::pmp::tests::check_necessary_conditions(&part, &force, &p, false);
+            let down = (1..part.len()).filter(|&i| p.psi[i] - p.psi[i - 1] < -0.02).count();
+            assert!(down >= 1, "section {sec}: a negative jump of ψ");
+        }
+    }
+
+    /// Regeneration on real sections 4–7 of the (4 km/h, 1) corridor (a 1.7 km stretch with
+    /// downhills of 2–5 %) at v_s = 35 km/h: what holds already — regeneration lowers the PMP's
+    /// net energy against its own no-regen run, regenerates energy, and the PMP never beats the
+    /// direct reference's optimum (it cannot, up to the DP's speed quantisation).
+    #[test]
+    fn pmp_with_regen_is_consistent_on_urban_delivery_sections_4_to_7() {
+        use crate::energy_dp::{self, EnergyDpSettings};
+        use crate::pmp::{self, Beta, PmpSettings};
+        let (c, force) = urban_corridor(4.0, 1.0);
+        let part = slice(&c, 4, 7);
+        let beta = Beta::Constant(force.beta_for_speed(35.0 / 3.6));
+        let with = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), true)).unwrap();
+        let without = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), false)).unwrap();
+        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, true)).unwrap();
+        assert!(with.totals.energy_regen_j > 0.0);
+        assert!(with.totals.energy_net_j < without.totals.energy_net_j, "regen {} vs no regen {}", with.totals.energy_net_j, without.totals.energy_net_j);
+        assert!(with.totals.cost_j >= d.totals.cost_j * (1.0 - 5e-4), "PMP cost {} below the DP optimum {}", with.totals.cost_j, d.totals.cost_j);
+        assert!(with.totals.max_traction_excess_n < 1.0, "K jumps (traction excess {} N)", with.totals.max_traction_excess_n);
+    }
+
+    /// Known failure (issue 5): the target of the issue with regeneration on the same sections.
+    /// Measured (release): PMP 2.9653 MJ net vs DP 1.6946 MJ (+75.0 %), trip time 226.5 vs
+    /// 234.5 s (−3.4 %). On these steep downhills the DP brakes early with full regeneration
+    /// below K_u, so that the 100 kW regeneration limit absorbs the descent and little is left
+    /// for friction braking before the stop; the PMP rides K_u with partial regeneration and
+    /// brakes by friction where the bound drops (README, "Regenerative braking").
+    #[test]
+    #[ignore = "known failure: PMP with regeneration +75 % net energy vs the DP on sections 4-7 (README)"]
+    fn pmp_matches_energy_dp_with_regen_on_urban_delivery_sections_4_to_7() {
+        use crate::energy_dp::{self, EnergyDpSettings};
+        use crate::pmp::{self, Beta, PmpSettings};
+        let (c, force) = urban_corridor(4.0, 1.0);
+        let part = slice(&c, 4, 7);
+        let beta = Beta::Constant(force.beta_for_speed(35.0 / 3.6));
+        let p = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), true)).unwrap();
+        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, true)).unwrap();
+        let de = (p.totals.energy_net_j - d.totals.energy_net_j) / d.totals.energy_net_j;
+        let dt = (p.totals.trip_time_s - d.totals.trip_time_s) / d.totals.trip_time_s;
+        assert!(de.abs() < 0.005, "energy {:+.3} % ({} vs {} J)", 100.0 * de, p.totals.energy_net_j, d.totals.energy_net_j);
+        assert!(dt.abs() < 0.002, "trip time {:+.3} %", 100.0 * dt);
+    }
+
     /// Debug harness: PMP against the DP per section on Urban Delivery (env DV, NS, VS km/h,
     /// REGEN, BENCH, FIRST/LAST sections, DPDV, DUMP=file.csv, PMP_TRACE):
     /// `cargo test -p corridor-optimizer --lib urban::debug_sections -- --ignored --nocapture`.
@@ -1772,7 +1870,7 @@ pub(crate) mod urban {
             let de = 100.0 * (a.totals.energy_net_j - b.totals.energy_net_j) / b.totals.energy_net_j;
             let dt = 100.0 * (a.totals.trip_time_s - b.totals.trip_time_s) / b.totals.trip_time_s;
             let dc = 100.0 * (a.totals.cost_j - b.totals.cost_j) / b.totals.cost_j;
-            println!("sec {:3} [{:7.0},{:7.0}] exc {:.0} {:?} links {} dE {de:+.3} % dT {dt:+.3} % dCost {dc:+.4} %", a.section, a.s_start_m, a.s_end_m, a.totals.max_traction_excess_n, a.status, a.links);
+            println!("sec {:3} [{:7.0},{:7.0}] exc {:.0} {:?} links {} dE {de:+.3} % dT {dt:+.3} % dCost {dc:+.4} % ({:+.1} kJ)", a.section, a.s_start_m, a.s_end_m, a.totals.max_traction_excess_n, a.status, a.links, (a.totals.cost_j - b.totals.cost_j) / 1e3);
         }
         for i in 0..c.len() - 1 {
             let kbar = 0.5 * (p.k_j[i] + p.k_j[i + 1]);
