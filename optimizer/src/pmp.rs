@@ -59,24 +59,37 @@
 //! * **Corner touch of K_u.** A coast that meets K_u exactly where the bound stops needing
 //!   braking (it rises right after) touches it; ψ may jump up there (4.32, h_K = −1), so
 //!   arriving with ψ above the braking label closes the link.
+//! * **Grazing K_l on the way to a braking arc.** Along a coast ψ' = c_a (ψ − (v_s/v)³) moves ψ
+//!   by only a few per cent per 100 m, so a short coast cannot bring ψ from 1 to the label 0 of
+//!   a friction-braking arc of K_u. When the latest exit whose coast stays above K_l still
+//!   arrives with ψ too high, that coast grazes K_l: ψ jumps down at the touch point (4.32,
+//!   h_K = +1) and ψ(s⁺) is shot so that it arrives with ψ = 0 (the K(s) of the coast does not
+//!   depend on ψ ∈ (0, 1) without regeneration).
 //!
 //! On anchors ψ carries the value of the regime (1, γ_r or 0); on the constraint ψ jumps from
 //! the braking label up to 1 where braking on K_u ends (a positive jump on the upper bound).
 //!
 //! # What is partial (stated honestly)
 //!
-//! * Free-space partial regeneration at K_sr is not linked (links pass ψ = γ_r as full
-//!   regeneration); regenerative runs are therefore upper bounds on the true optimum.
+//! * **Regenerative braking is not validated** (README, "Regenerative braking"): on the whole
+//!   Urban Delivery cycle the PMP is +7.5 % above [`crate::energy_dp`] in net energy. Missing:
+//!   free-space partial regeneration at K_sr and on K_l (4.29b, 4.29c) is not linked (links
+//!   pass ψ = γ_r as full regeneration); partial regeneration on K_u is used also where
+//!   K_u > K_sr, which 4.29a excludes (µ_u < 0); and a partial-regeneration arc on K_u followed
+//!   on the bound by partial braking (a negative jump of ψ on the upper bound, excluded by 4.32)
+//!   is not replaced by the descent with full regeneration below K_u that the DP takes on steep
+//!   downhills. Regenerative runs are therefore upper bounds on the true optimum.
 //! * A climb the truck cannot hold at K_s is taken with full power from the last admissible point
 //!   (no run-up before it); exact when the path lies on K_u, slightly suboptimal otherwise.
 //! * A link whose residual has no sign change is taken at the best end of its bracket and the
 //!   section is reported as [`SectionStatus::Approximate`] with the residual. This is the
 //!   documented fallback: the K(s) of such a link is still a feasible, continuous trajectory
 //!   (no jumps of K); what is not closed is the ψ bookkeeping (typically a coast that reaches a
-//!   braking arc on K_u with ψ above the label where the exit cannot move earlier because the
-//!   full-power lower bound forbids it). On the whole Urban Delivery cycle 12 of 26 sections are
-//!   `solved`, and the approximate ones agree with [`crate::energy_dp`] section by section in
-//!   cost to 0.03 % (README, "Energy-optimal speed by PMP").
+//!   braking arc on K_u with ψ above the label where no earlier exit exists: the stretch starts
+//!   at the end of a full-power arc and no coast from it grazes K_l). Without regeneration, on the
+//!   whole Urban Delivery cycle at (4 km/h, 1) 19 of 26 sections are `solved` at β of 40 km/h
+//!   and 18 at 35 km/h, and the approximate ones agree with [`crate::energy_dp`] section by
+//!   section in cost to 0.1 % (README, "Energy-optimal speed by PMP").
 //!
 //! Totals are computed from the K(s) samples on the corridor grid by [`evaluate`]: per interval
 //! the mean control u = ΔK/Δs − F_env(K̄), split into traction, regeneration and friction braking,
