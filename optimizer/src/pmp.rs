@@ -1790,6 +1790,35 @@ pub(crate) mod urban {
         }
     }
 
+    /// Known failure (issue 5): the necessary conditions on every `solved` section of the
+    /// (4 km/h, 1) corridor, solved one by one at v_s = 35 and 40 km/h. Measured: 10 + 7
+    /// sections fail (35 km/h: 3, 5, 8, 16, 18, 19, 20, 21, 22, 25; 40 km/h: 3, 5, 8, 9, 13,
+    /// 20, 25 — at 40 km/h all of them were `solved` before the K_l-graze linking): ψ =
+    /// 0.9976…0.999999 (< 1) at the end of a full-power arc — its ψ is integrated backward from 1
+    /// at the anchor, and where the arc enters K_l above K_s (4.22 gives ψ' > 0 there) ψ should
+    /// jump down at the entry instead — and in 3 short sections a −0.02…−0.04 jump of ψ off a
+    /// bound within 10 m of a stop. The sections the graze linking closed pass.
+    #[test]
+    #[ignore = "known failure: backfilled ψ < 1 at the end of full-power arcs on 7-10 solved sections (doc comment)"]
+    fn necessary_conditions_hold_on_every_solved_urban_delivery_section() {
+        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
+        let (c, force) = urban_corridor(4.0, 1.0);
+        let mut failed = Vec::new();
+        for vs in [35.0, 40.0] {
+            for sec in 0..26u32 {
+                let part = slice(&c, sec, sec);
+                let p = pmp::solve(&part, &force, &PmpSettings::new(Beta::Constant(force.beta_for_speed(vs / 3.6)), false)).unwrap();
+                if p.sections[0].status == SectionStatus::Solved {
+                    let r = std::panic::catch_unwind(|| crate::pmp::tests::check_necessary_conditions(&part, &force, &p, false));
+                    if r.is_err() {
+                        failed.push((vs, sec));
+                    }
+                }
+            }
+        }
+        assert!(failed.is_empty(), "necessary conditions fail on (v_s, section) {failed:?}");
+    }
+
     /// Regeneration on real sections 4–7 of the (4 km/h, 1) corridor (a 1.7 km stretch with
     /// downhills of 2–5 %) at v_s = 35 km/h: what holds already — regeneration lowers the PMP's
     /// net energy against its own no-regen run, regenerates energy, and the PMP never beats the
