@@ -1015,16 +1015,32 @@ fn backfill_full_power_psi(sec: &Section, b: &mut Built) {
             if b.psi[end].is_nan() {
                 b.psi[end] = 1.0;
             }
+            // (4.22) is linear in ψ on full power: ψ = ψ_p + ν φ with ψ_p(end) = 1 and φ the
+            // homogeneous solution, φ(end) = 1. Where the arc enters K_l, ψ may jump down there
+            // (4.32, h_K = +1), so ψ(end⁻) = 1 + ν with the least ν ≥ 0 keeping ψ ≥ 1 on the arc
+            // (above K_s, ψ' > 0 at ψ = 1 and ψ_p alone would dip below 1 before the entry).
+            let mut phi: f64 = 1.0;
             let mut y = end;
+            let mut arc = Vec::new();
             while y > 0 && b.regime[y - 1] == Regime::FullPower {
                 let i = sec.i0 + y - 1;
                 let h = sec.s(y) - sec.s(y - 1);
                 let kbar = 0.5 * (b.k[y] + b.k[y - 1]).max(1.0);
                 let beta = 0.5 * (sec.beta.at(i) + sec.beta.at(i + 1));
+                let (_, d1) = rhs(sec.force, sec.regen, beta, sec.c.grade[i], kbar, 1.0 + 1e-12);
+                let (_, d2) = rhs(sec.force, sec.regen, beta, sec.c.grade[i], kbar, 2.0);
+                let a = (d2 - d1) / (1.0 - 1e-12);
                 let (_, dpsi) = rhs(sec.force, sec.regen, beta, sec.c.grade[i], kbar, psi.max(1.0 + 1e-12));
                 psi -= h * dpsi;
+                phi -= h * a * phi;
                 y -= 1;
-                b.psi[y] = psi;
+                arc.push((y, psi, phi));
+            }
+            let kl = sec.path.k_lo[end];
+            let enters_lower = kl > 0.0 && (b.k[end] - kl).abs() <= 1e-6 * sec.path.k_hi[end].max(1.0) + LOWER_TOL * kl;
+            let nu = if enters_lower { arc.iter().filter(|x| x.2 > 0.0).map(|&(_, p, f)| (1.0 - p) / f).fold(0.0, f64::max) } else { 0.0 };
+            for &(yy, p, f) in &arc {
+                b.psi[yy] = p + nu * f;
             }
             x = y;
         } else {
@@ -1790,16 +1806,30 @@ pub(crate) mod urban {
         }
     }
 
-    /// Known failure (issue 5): the necessary conditions on every `solved` section of the
-    /// (4 km/h, 1) corridor, solved one by one at v_s = 35 and 40 km/h. Measured: 10 + 7
-    /// sections fail (35 km/h: 3, 5, 8, 16, 18, 19, 20, 21, 22, 25; 40 km/h: 3, 5, 8, 9, 13,
-    /// 20, 25 — at 40 km/h all of them were `solved` before the K_l-graze linking): ψ =
-    /// 0.9976…0.999999 (< 1) at the end of a full-power arc — its ψ is integrated backward from 1
-    /// at the anchor, and where the arc enters K_l above K_s (4.22 gives ψ' > 0 there) ψ should
-    /// jump down at the entry instead — and in 3 short sections a −0.02…−0.04 jump of ψ off a
-    /// bound within 10 m of a stop. The sections the graze linking closed pass.
+    /// A full-power arc that enters K_l above K_s (where (4.22) gives ψ' > 0 at ψ = 1) ends with a
+    /// negative jump of ψ at the entry (4.32), so ψ ≥ 1 all along it: sections 3, 5 and 8 of the
+    /// (4 km/h, 1) corridor at v_s = 40 km/h had ψ down to 0.9985 on full power before.
     #[test]
-    #[ignore = "known failure: backfilled ψ < 1 at the end of full-power arcs on 7-10 solved sections (doc comment)"]
+    fn full_power_arcs_entering_the_lower_bound_keep_psi_above_one() {
+        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
+        let (c, force) = urban_corridor(4.0, 1.0);
+        for sec in [3, 5, 8] {
+            let part = slice(&c, sec, sec);
+            let p = pmp::solve(&part, &force, &PmpSettings::new(Beta::Constant(force.beta_for_speed(40.0 / 3.6)), false)).unwrap();
+            assert_eq!(p.sections[0].status, SectionStatus::Solved, "section {sec}");
+            crate::pmp::tests::check_necessary_conditions(&part, &force, &p, false);
+        }
+    }
+
+    /// Known failure (issue 5): the necessary conditions on every `solved` section of the
+    /// (4 km/h, 1) corridor, solved one by one at v_s = 35 and 40 km/h. Measured: 3 of 37
+    /// fail (35 km/h: 21; 40 km/h: 9, 13), each by a change of ψ of −0.02…−0.04 over one 1 m
+    /// step within 10 m of a stop. There v < 3 m/s and ψ' = c_a (ψ − (v_s/v)³) of (4.22) is
+    /// steep, so the check's fixed 0.02-per-step threshold for "a jump" flags a smooth change —
+    /// a limit of the check, kept here rather than loosening it. (Before ψ on full-power arcs
+    /// entering K_l was given its jump at the entry, 17 failed with ψ < 1 on full power.)
+    #[test]
+    #[ignore = "known failure: 3 of 37 solved sections, steep smooth ψ within 10 m of a stop (doc comment)"]
     fn necessary_conditions_hold_on_every_solved_urban_delivery_section() {
         use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
         let (c, force) = urban_corridor(4.0, 1.0);
