@@ -59,24 +59,37 @@
 //! * **Corner touch of K_u.** A coast that meets K_u exactly where the bound stops needing
 //!   braking (it rises right after) touches it; ψ may jump up there (4.32, h_K = −1), so
 //!   arriving with ψ above the braking label closes the link.
+//! * **Grazing K_l on the way to a braking arc.** Along a coast ψ' = c_a (ψ − (v_s/v)³) moves ψ
+//!   by only a few per cent per 100 m, so a short coast cannot bring ψ from 1 to the label 0 of
+//!   a friction-braking arc of K_u. When the latest exit whose coast stays above K_l still
+//!   arrives with ψ too high, that coast grazes K_l: ψ jumps down at the touch point (4.32,
+//!   h_K = +1) and ψ(s⁺) is shot so that it arrives with ψ = 0 (the K(s) of the coast does not
+//!   depend on ψ ∈ (0, 1) without regeneration).
 //!
 //! On anchors ψ carries the value of the regime (1, γ_r or 0); on the constraint ψ jumps from
 //! the braking label up to 1 where braking on K_u ends (a positive jump on the upper bound).
 //!
 //! # What is partial (stated honestly)
 //!
-//! * Free-space partial regeneration at K_sr is not linked (links pass ψ = γ_r as full
-//!   regeneration); regenerative runs are therefore upper bounds on the true optimum.
+//! * **Regenerative braking is not validated** (README, "Regenerative braking"): on the whole
+//!   Urban Delivery cycle the PMP is +7.5 % above [`crate::energy_dp`] in net energy. Missing:
+//!   free-space partial regeneration at K_sr and on K_l (4.29b, 4.29c) is not linked (links
+//!   pass ψ = γ_r as full regeneration); partial regeneration on K_u is used also where
+//!   K_u > K_sr, which 4.29a excludes (µ_u < 0); and a partial-regeneration arc on K_u followed
+//!   on the bound by partial braking (a negative jump of ψ on the upper bound, excluded by 4.32)
+//!   is not replaced by the descent with full regeneration below K_u that the DP takes on steep
+//!   downhills. Regenerative runs are therefore upper bounds on the true optimum.
 //! * A climb the truck cannot hold at K_s is taken with full power from the last admissible point
 //!   (no run-up before it); exact when the path lies on K_u, slightly suboptimal otherwise.
 //! * A link whose residual has no sign change is taken at the best end of its bracket and the
 //!   section is reported as [`SectionStatus::Approximate`] with the residual. This is the
 //!   documented fallback: the K(s) of such a link is still a feasible, continuous trajectory
 //!   (no jumps of K); what is not closed is the ψ bookkeeping (typically a coast that reaches a
-//!   braking arc on K_u with ψ above the label where the exit cannot move earlier because the
-//!   full-power lower bound forbids it). On the whole Urban Delivery cycle 12 of 26 sections are
-//!   `solved`, and the approximate ones agree with [`crate::energy_dp`] section by section in
-//!   cost to 0.03 % (README, "Energy-optimal speed by PMP").
+//!   braking arc on K_u with ψ above the label where no earlier exit exists: the stretch starts
+//!   at the end of a full-power arc and no coast from it grazes K_l). Without regeneration, on the
+//!   whole Urban Delivery cycle at (4 km/h, 1) 19 of 26 sections are `solved` at β of 40 km/h
+//!   and 18 at 35 km/h, and the approximate ones agree with [`crate::energy_dp`] section by
+//!   section in cost to 0.1 % (README, "Energy-optimal speed by PMP").
 //!
 //! Totals are computed from the K(s) samples on the corridor grid by [`evaluate`]: per interval
 //! the mean control u = ΔK/Δs − F_env(K̄), split into traction, regeneration and friction braking,
@@ -1002,16 +1015,32 @@ fn backfill_full_power_psi(sec: &Section, b: &mut Built) {
             if b.psi[end].is_nan() {
                 b.psi[end] = 1.0;
             }
+            // (4.22) is linear in ψ on full power: ψ = ψ_p + ν φ with ψ_p(end) = 1 and φ the
+            // homogeneous solution, φ(end) = 1. Where the arc enters K_l, ψ may jump down there
+            // (4.32, h_K = +1), so ψ(end⁻) = 1 + ν with the least ν ≥ 0 keeping ψ ≥ 1 on the arc
+            // (above K_s, ψ' > 0 at ψ = 1 and ψ_p alone would dip below 1 before the entry).
+            let mut phi: f64 = 1.0;
             let mut y = end;
+            let mut arc = Vec::new();
             while y > 0 && b.regime[y - 1] == Regime::FullPower {
                 let i = sec.i0 + y - 1;
                 let h = sec.s(y) - sec.s(y - 1);
                 let kbar = 0.5 * (b.k[y] + b.k[y - 1]).max(1.0);
                 let beta = 0.5 * (sec.beta.at(i) + sec.beta.at(i + 1));
+                let (_, d1) = rhs(sec.force, sec.regen, beta, sec.c.grade[i], kbar, 1.0 + 1e-12);
+                let (_, d2) = rhs(sec.force, sec.regen, beta, sec.c.grade[i], kbar, 2.0);
+                let a = (d2 - d1) / (1.0 - 1e-12);
                 let (_, dpsi) = rhs(sec.force, sec.regen, beta, sec.c.grade[i], kbar, psi.max(1.0 + 1e-12));
                 psi -= h * dpsi;
+                phi -= h * a * phi;
                 y -= 1;
-                b.psi[y] = psi;
+                arc.push((y, psi, phi));
+            }
+            let kl = sec.path.k_lo[end];
+            let enters_lower = kl > 0.0 && (b.k[end] - kl).abs() <= 1e-6 * sec.path.k_hi[end].max(1.0) + LOWER_TOL * kl;
+            let nu = if enters_lower { arc.iter().filter(|x| x.2 > 0.0).map(|&(_, p, f)| (1.0 - p) / f).fold(0.0, f64::max) } else { 0.0 };
+            for &(yy, p, f) in &arc {
+                b.psi[yy] = p + nu * f;
             }
             x = y;
         } else {
@@ -1071,6 +1100,12 @@ fn link_coast_inner(sec: &Section, b: &Built, lo: usize, hi: usize) -> Option<(u
     }
     let (wa, runa, ra) = eval(a);
     if ra >= 0.0 {
+        // even the earliest exit arrives with ψ too high: it may graze K_l on the way
+        if ra > 1e-3 {
+            if let Some(chain) = graze_lower(sec, &runa) {
+                return Some((wa, chain.0, chain.1));
+            }
+        }
         return Some((wa, runa, ra));
     }
     let (wz, runz, rz) = eval(z);
@@ -1094,6 +1129,7 @@ fn link_coast_inner(sec: &Section, b: &Built, lo: usize, hi: usize) -> Option<(u
     if best.2.abs() <= 1e-3 {
         return Some(best);
     }
+    trace!("no root on [{}, {}]: late side {:?} at {} psi {} res {}; early side {:?} at {} k {} res {}", sec.s(lo), sec.s(hi), best.1.event, best.1.ev_s, best.1.ev_psi, best.2, last_a.1.event, last_a.1.ev_s, last_a.1.ev_k, last_a.2);
     // The coast touches K_u at a corner where the bound stops needing braking (it rises or
     // flattens out right after): a touch point, where ψ may jump up (4.32 with h_K = −1 for the
     // upper bound), so arriving with ψ above the braking label closes the link.
@@ -1111,6 +1147,12 @@ fn link_coast_inner(sec: &Section, b: &Built, lo: usize, hi: usize) -> Option<(u
     if last_a.1.event == Event::Lower {
         if let Some(chain) = touch_lower(sec, &last_a.1) {
             return Some((last_a.0, chain.0, chain.1));
+        }
+        // The early side crosses K_l and a coast continued from its crossing point crosses it
+        // again; the late side (the boundary exit) grazes K_l instead: the jump of ψ is at
+        // its touch point, and the coast from there is the same K(s) with a lower ψ.
+        if let Some(chain) = graze_lower(sec, &best.1) {
+            return Some((best.0, chain.0, chain.1));
         }
     }
     Some(best)
@@ -1145,6 +1187,30 @@ fn shoot_psi(sec: &Section, w: usize, k0: f64, lo: f64, hi: f64) -> Option<(Link
         }
     }
     Some(best)
+}
+
+/// A coast that grazes K_l at one of its grid samples and arrives on a braking arc of K_u with
+/// ψ above the label: ψ jumps down at the touch point (4.32, h_K = +1 for the lower bound) and
+/// the coast from there is shot on ψ(s⁺) ∈ (0, ψ(s⁻)) so that it arrives with ψ at the label.
+/// Returns the merged run and its residual when the shooting closes.
+fn graze_lower(sec: &Section, late: &LinkRun) -> Option<(LinkRun, f64)> {
+    if !matches!(late.event, Event::Upper { .. }) {
+        return None;
+    }
+    let gap = |&(w, k, _): &(usize, f64, f64)| (k - sec.path.k_lo[w]) / sec.path.k_lo[w].max(1.0);
+    let (idx, &(w, k, psi)) = late.samples.iter().enumerate().filter(|(_, x)| x.0 + 1 < sec.n() && sec.path.k_lo[x.0] > 0.0).min_by(|a, b| gap(a.1).total_cmp(&gap(b.1)))?;
+    let kl = sec.path.k_lo[w];
+    if (k - kl).abs() > 1e-6 * sec.path.k_hi[w].max(1.0) + LOWER_TOL * kl {
+        return None;
+    }
+    let (run, r) = shoot_psi(sec, w, k, 1e-9, psi.clamp(2e-9, 1.0 - 1e-9))?;
+    trace!("graze_lower at {} k {k} kl {kl} psi {psi} -> {:?} at {} res {r}", sec.s(w), run.event, run.ev_s);
+    if r.abs() > 1e-3 {
+        return None;
+    }
+    let mut samples: Vec<(usize, f64, f64)> = late.samples[..=idx].to_vec();
+    samples.extend(run.samples.iter().copied());
+    Some((LinkRun { samples, ..run }, r))
 }
 
 /// Continues a coasting link that touches K_l at its event with a negative jump of ψ; returns
@@ -1721,6 +1787,110 @@ pub(crate) mod urban {
         assert!(dt.abs() < 0.002, "trip time {:+.3} %", 100.0 * dt);
     }
 
+    /// Coasts that must reach a friction-braking arc of K_u with ψ = 0 but can only decay ψ by a
+    /// few per cent on the way (ψ' = c_a (ψ − (v_s/v)³)) graze K_l, where ψ jumps down (4.32).
+    /// Sections 2, 4, 6 and 7 of the (4 km/h, 1) corridor at v_s = 40 km/h were `approximate`
+    /// before that touch point was shot on; now they are `solved` and satisfy the necessary
+    /// conditions, with the negative jump on K_l.
+    #[test]
+    fn coasts_grazing_the_lower_bound_close_with_a_negative_jump() {
+        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
+        let (c, force) = urban_corridor(4.0, 1.0);
+        for sec in [2, 4, 6, 7] {
+            let part = slice(&c, sec, sec);
+            let p = pmp::solve(&part, &force, &PmpSettings::new(Beta::Constant(force.beta_for_speed(40.0 / 3.6)), false)).unwrap();
+            assert_eq!(p.sections[0].status, SectionStatus::Solved, "section {sec}");
+            crate::pmp::tests::check_necessary_conditions(&part, &force, &p, false);
+            let down = (1..part.len()).filter(|&i| p.psi[i] - p.psi[i - 1] < -0.02).count();
+            assert!(down >= 1, "section {sec}: a negative jump of ψ");
+        }
+    }
+
+    /// A full-power arc that enters K_l above K_s (where (4.22) gives ψ' > 0 at ψ = 1) ends with a
+    /// negative jump of ψ at the entry (4.32), so ψ ≥ 1 all along it: sections 3, 5 and 8 of the
+    /// (4 km/h, 1) corridor at v_s = 40 km/h had ψ down to 0.9985 on full power before.
+    #[test]
+    fn full_power_arcs_entering_the_lower_bound_keep_psi_above_one() {
+        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
+        let (c, force) = urban_corridor(4.0, 1.0);
+        for sec in [3, 5, 8] {
+            let part = slice(&c, sec, sec);
+            let p = pmp::solve(&part, &force, &PmpSettings::new(Beta::Constant(force.beta_for_speed(40.0 / 3.6)), false)).unwrap();
+            assert_eq!(p.sections[0].status, SectionStatus::Solved, "section {sec}");
+            crate::pmp::tests::check_necessary_conditions(&part, &force, &p, false);
+        }
+    }
+
+    /// Known failure (issue 5): the necessary conditions on every `solved` section of the
+    /// (4 km/h, 1) corridor, solved one by one at v_s = 35 and 40 km/h. Measured: 3 of 37
+    /// fail (35 km/h: 21; 40 km/h: 9, 13), each by a change of ψ of −0.02…−0.04 over one 1 m
+    /// step within 10 m of a stop. There v < 3 m/s and ψ' = c_a (ψ − (v_s/v)³) of (4.22) is
+    /// steep, so the check's fixed 0.02-per-step threshold for "a jump" flags a smooth change —
+    /// a limit of the check, kept here rather than loosening it. (Before ψ on full-power arcs
+    /// entering K_l was given its jump at the entry, 17 failed with ψ < 1 on full power.)
+    #[test]
+    #[ignore = "known failure: 3 of 37 solved sections, steep smooth ψ within 10 m of a stop (doc comment)"]
+    fn necessary_conditions_hold_on_every_solved_urban_delivery_section() {
+        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
+        let (c, force) = urban_corridor(4.0, 1.0);
+        let mut failed = Vec::new();
+        for vs in [35.0, 40.0] {
+            for sec in 0..26u32 {
+                let part = slice(&c, sec, sec);
+                let p = pmp::solve(&part, &force, &PmpSettings::new(Beta::Constant(force.beta_for_speed(vs / 3.6)), false)).unwrap();
+                if p.sections[0].status == SectionStatus::Solved {
+                    let r = std::panic::catch_unwind(|| crate::pmp::tests::check_necessary_conditions(&part, &force, &p, false));
+                    if r.is_err() {
+                        failed.push((vs, sec));
+                    }
+                }
+            }
+        }
+        assert!(failed.is_empty(), "necessary conditions fail on (v_s, section) {failed:?}");
+    }
+
+    /// Regeneration on real sections 4–7 of the (4 km/h, 1) corridor (a 1.7 km stretch with
+    /// downhills of 2–5 %) at v_s = 35 km/h: what holds already — regeneration lowers the PMP's
+    /// net energy against its own no-regen run, regenerates energy, and the PMP never beats the
+    /// direct reference's optimum (it cannot, up to the DP's speed quantisation).
+    #[test]
+    fn pmp_with_regen_is_consistent_on_urban_delivery_sections_4_to_7() {
+        use crate::energy_dp::{self, EnergyDpSettings};
+        use crate::pmp::{self, Beta, PmpSettings};
+        let (c, force) = urban_corridor(4.0, 1.0);
+        let part = slice(&c, 4, 7);
+        let beta = Beta::Constant(force.beta_for_speed(35.0 / 3.6));
+        let with = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), true)).unwrap();
+        let without = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), false)).unwrap();
+        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, true)).unwrap();
+        assert!(with.totals.energy_regen_j > 0.0);
+        assert!(with.totals.energy_net_j < without.totals.energy_net_j, "regen {} vs no regen {}", with.totals.energy_net_j, without.totals.energy_net_j);
+        assert!(with.totals.cost_j >= d.totals.cost_j * (1.0 - 5e-4), "PMP cost {} below the DP optimum {}", with.totals.cost_j, d.totals.cost_j);
+        assert!(with.totals.max_traction_excess_n < 1.0, "K jumps (traction excess {} N)", with.totals.max_traction_excess_n);
+    }
+
+    /// Known failure (issue 5): the target of the issue with regeneration on the same sections.
+    /// Measured (release): PMP 2.9653 MJ net vs DP 1.6946 MJ (+75.0 %), trip time 226.5 vs
+    /// 234.5 s (−3.4 %). On these steep downhills the DP brakes early with full regeneration
+    /// below K_u, so that the 100 kW regeneration limit absorbs the descent and little is left
+    /// for friction braking before the stop; the PMP rides K_u with partial regeneration and
+    /// brakes by friction where the bound drops (README, "Regenerative braking").
+    #[test]
+    #[ignore = "known failure: PMP with regeneration +75 % net energy vs the DP on sections 4-7 (README)"]
+    fn pmp_matches_energy_dp_with_regen_on_urban_delivery_sections_4_to_7() {
+        use crate::energy_dp::{self, EnergyDpSettings};
+        use crate::pmp::{self, Beta, PmpSettings};
+        let (c, force) = urban_corridor(4.0, 1.0);
+        let part = slice(&c, 4, 7);
+        let beta = Beta::Constant(force.beta_for_speed(35.0 / 3.6));
+        let p = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), true)).unwrap();
+        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, true)).unwrap();
+        let de = (p.totals.energy_net_j - d.totals.energy_net_j) / d.totals.energy_net_j;
+        let dt = (p.totals.trip_time_s - d.totals.trip_time_s) / d.totals.trip_time_s;
+        assert!(de.abs() < 0.005, "energy {:+.3} % ({} vs {} J)", 100.0 * de, p.totals.energy_net_j, d.totals.energy_net_j);
+        assert!(dt.abs() < 0.002, "trip time {:+.3} %", 100.0 * dt);
+    }
+
     /// Debug harness: PMP against the DP per section on Urban Delivery (env DV, NS, VS km/h,
     /// REGEN, BENCH, FIRST/LAST sections, DPDV, DUMP=file.csv, PMP_TRACE):
     /// `cargo test -p corridor-optimizer --lib urban::debug_sections -- --ignored --nocapture`.
@@ -1772,7 +1942,7 @@ pub(crate) mod urban {
             let de = 100.0 * (a.totals.energy_net_j - b.totals.energy_net_j) / b.totals.energy_net_j;
             let dt = 100.0 * (a.totals.trip_time_s - b.totals.trip_time_s) / b.totals.trip_time_s;
             let dc = 100.0 * (a.totals.cost_j - b.totals.cost_j) / b.totals.cost_j;
-            println!("sec {:3} [{:7.0},{:7.0}] exc {:.0} {:?} links {} dE {de:+.3} % dT {dt:+.3} % dCost {dc:+.4} %", a.section, a.s_start_m, a.s_end_m, a.totals.max_traction_excess_n, a.status, a.links);
+            println!("sec {:3} [{:7.0},{:7.0}] exc {:.0} {:?} links {} dE {de:+.3} % dT {dt:+.3} % dCost {dc:+.4} % ({:+.1} kJ)", a.section, a.s_start_m, a.s_end_m, a.totals.max_traction_excess_n, a.status, a.links, (a.totals.cost_j - b.totals.cost_j) / 1e3);
         }
         for i in 0..c.len() - 1 {
             let kbar = 0.5 * (p.k_j[i] + p.k_j[i + 1]);
