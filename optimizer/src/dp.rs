@@ -508,8 +508,6 @@ struct ShiftEnd {
     /// Time since the start of the shift at each pass, s.
     pass_t: [f64; 8],
     n_passes: usize,
-    /// Brake work against overspeed, J (no fuel, reported only).
-    brake_work_j: f64,
 }
 
 /// One transition evaluated at a (possibly off-grid) state.
@@ -961,7 +959,6 @@ impl<'a> DpSolver<'a> {
         let mut passes = [0.0; 8];
         let mut pass_t = [0.0; 8];
         let mut n_passes = 0;
-        let mut brake_work_j = 0.0;
         loop {
             if i >= last {
                 return None; // the shift would not finish before the end
@@ -991,10 +988,9 @@ impl<'a> DpSolver<'a> {
                     if w / x > self.max_brake {
                         return None;
                     }
-                    brake_work_j += w;
                     v_end = top;
                 }
-                return Some(ShiftEnd { n: i, lambda, v_end, passes, pass_t, n_passes, brake_work_j });
+                return Some(ShiftEnd { n: i, lambda, v_end, passes, pass_t, n_passes });
             }
             tau -= reach;
             let nx = &self.stages[i + 1];
@@ -1004,7 +1000,6 @@ impl<'a> DpSolver<'a> {
             }
             let top = nx.top(dv);
             if vn > top + V_TOL {
-                brake_work_j += 0.5 * m_eff * (vn * vn - top * top);
                 vn = top;
             }
             if n_passes == passes.len() {

@@ -9,7 +9,7 @@
 //! Each case `tests/cases/corridor-urban-*/` holds `case.toml` (cycle, stats, settings) and
 //! `expected/`: `corridor.csv` (every 10th grid point, speeds in km/h to 1e-3), `drops.csv`
 //! (every drop: position, speeds, bins, rates, where the rates came from), `fallbacks.csv` and
-//! `issues.csv`. `GOLDEN_BLESS=1 cargo test -p corridor-tests` rewrites them.
+//! `issues.csv`. `GOLDEN_BLESS=1 cargo test --workspace --locked --test golden` rewrites them.
 
 use corridor_pipeline::cli::Global;
 use corridor_pipeline::commands::corridor::{Args, run};
@@ -28,7 +28,7 @@ fn check_golden(expected: &Path, actual: &str) {
         return;
     }
     let want = std::fs::read_to_string(expected)
-        .unwrap_or_else(|e| panic!("{}: {e} (run GOLDEN_BLESS=1 cargo test -p corridor-tests)", expected.display()));
+        .unwrap_or_else(|e| panic!("{}: {e} (run GOLDEN_BLESS=1 cargo test --workspace --locked --test golden)", expected.display()));
     if want == actual {
         return;
     }
@@ -46,7 +46,7 @@ fn check_golden(expected: &Path, actual: &str) {
         }
     }
     panic!(
-        "{} differs ({} expected lines, {} actual):\n{diff}(GOLDEN_BLESS=1 cargo test -p corridor-tests rewrites it)",
+        "{} differs ({} expected lines, {} actual):\n{diff}(GOLDEN_BLESS=1 cargo test --workspace --locked --test golden rewrites it)",
         expected.display(),
         w.len(),
         a.len()

@@ -1,5 +1,5 @@
 //! The one integration-test binary of `corridor-tests` (golden-file pipeline tests).
-//! `GOLDEN_BLESS=1 cargo test -p corridor-tests` rewrites the expected files.
+//! `GOLDEN_BLESS=1 cargo test --workspace --locked --test golden` rewrites the expected files.
 
 mod bad_input;
 mod fixtures;

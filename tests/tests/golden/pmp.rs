@@ -61,7 +61,7 @@ fn benchmark_beta_per_subsection_matches_the_direct_reference() {
 }
 
 /// The whole cycle, PMP against DP, with solve times (run by hand for BENCHMARKS.md):
-/// `cargo test -p corridor-tests --test golden pmp::whole_cycle -- --ignored --nocapture`
+/// `cargo test --workspace --locked --test golden pmp::whole_cycle -- --ignored --nocapture`
 #[test]
 #[ignore]
 fn whole_cycle() {

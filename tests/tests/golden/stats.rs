@@ -64,7 +64,7 @@ fn golden_hd_time() {
         std::fs::copy(out.join("deceleration_stats.parquet"), &committed).unwrap();
     }
     let stored = corridor_pipeline::stats_table::read_stats(&committed).unwrap().table;
-    assert_eq!(stored, o.table, "{} is stale: run GOLDEN_BLESS=1 cargo test -p corridor-tests", committed.display());
+    assert_eq!(stored, o.table, "{} is stale: run GOLDEN_BLESS=1 cargo test --workspace --locked --test golden", committed.display());
     let decel = corridor_pipeline::stats_table::read_decel_table(&committed).unwrap();
     let fresh = o.table.to_decel_table();
     assert_eq!(decel.bins.len(), fresh.bins.len());

@@ -96,10 +96,10 @@ pub fn golden(case: &str, name: &str, got: &str) {
         return;
     }
     let want = std::fs::read_to_string(&path)
-        .unwrap_or_else(|_| panic!("{} is missing: run GOLDEN_BLESS=1 cargo test -p corridor-tests", path.display()));
+        .unwrap_or_else(|_| panic!("{} is missing: run GOLDEN_BLESS=1 cargo test --workspace --locked --test golden", path.display()));
     if want != got {
         panic!(
-            "golden file {} differs (- expected, + got); if the change is intended, run GOLDEN_BLESS=1 cargo test -p corridor-tests\n{}",
+            "golden file {} differs (- expected, + got); if the change is intended, run GOLDEN_BLESS=1 cargo test --workspace --locked --test golden\n{}",
             path.display(),
             diff(&want, got)
         );
