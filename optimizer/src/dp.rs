@@ -2437,29 +2437,6 @@ mod tests {
         }
     }
 
-    /// Diagnostic (prints): which sub-stretches after the stop at 4070 m are feasible.
-    #[test]
-    #[ignore]
-    fn diag_stop_4070() {
-        let p = pt();
-        let v = 23.3;
-        for g in 9..=14 {
-            let w = p.engine_speed_radps(g, v);
-            let t = p.max_flywheel_torque_nm(w);
-            eprintln!("gear {g}: {:.0} rpm T_max {t:.0} N m wheel power {:.1} kW feasible {}", w * 60.0 / 6.2832, p.wheel_torque_nm(g, w, t) / p.wheel_radius_m() * v / 1000.0, p.gear_feasible(g, v));
-        }
-        eprintln!("F_env at 4.29 %: {:.0} N ({:.1} kW)", p.env_force_n(v, 0.0429), p.env_force_n(v, 0.0429) * v / 1000.0);
-        for (a, b) in [(24500.0, 25500.0), (24800.0, 25200.0), (24900.0, 25000.0), (24920.0, 25100.0), (24700.0, 24930.0)] {
-            let c = urban_delivery_corridor(1.0, 0.1, a, b);
-            let sol = DpSolver::new(&c, &p, DpSettings::default()).unwrap().solve();
-            eprintln!("{a}..{b}: {:?}", sol.status);
-        }
-        let c = urban_delivery_corridor(1.0, 0.1, 24600.0, 25000.0);
-        for i in 0..c.len() {
-            eprintln!("  s {} lo {:.3} hi {:.3} grade {:.4}", c.s_m[i], c.v_lo_mps[i], c.v_hi_mps[i], c.grade[i]);
-        }
-    }
-
     /// Grid convergence on the whole Urban Delivery cycle, every table 5.2 corridor (long:
     /// `cargo test --release -p corridor-optimizer grid_convergence -- --ignored --nocapture`):
     /// halving ∆v and ∆s at a fixed β = 1 g/s moves the fuel < 0.5 %; prints the figures quoted
