@@ -2464,7 +2464,9 @@ mod tests {
     }
 
     /// The table 5.2 study on the full Urban Delivery cycle (long: run with `--ignored
-    /// --nocapture`); prints the savings table quoted in the README.
+    /// --nocapture`); prints the savings table quoted in the README and asserts the thesis's
+    /// pattern: every scenario solved within 0.1 % of the benchmark's trip time, savings growing
+    /// with v∆, neutral saving more than not at the same width.
     #[test]
     #[ignore]
     fn study_urban_delivery_table_5_2() {
@@ -2477,6 +2479,7 @@ mod tests {
         let cycle = ReferenceCycle::from_vdri_file(&root.join("sample-data/cycles/vecto/UrbanDelivery.vdri")).unwrap();
         let scen = [(1.0, 0.1, false), (2.0, 1.0, false), (4.0, 1.0, false), (2.0, 1.0, true), (4.0, 1.0, true)];
         let mut bench: Option<DpSolution> = None;
+        let mut savings = Vec::new();
         let t_all = std::time::Instant::now();
         for (dv, ns, neutral) in scen {
             // DP_STOP_KMH overrides the chapter 5 stop speed of 10 km/h (see README: with the
@@ -2521,11 +2524,19 @@ mod tests {
                 sol.status, sol.fuel_g, sol.trip_time_s, sol.beta_gps, cal.as_ref().map_or(1, |c| c.iterations), 100.0 * cal.as_ref().map_or(0.0, |c| c.time_error_rel), sav,
                 sol.distance_share(Mode::CoastNeutral), sol.distance_share(Mode::CoastGear), sol.gear_changes(), sol.dp_cost, sol.forward_cost(), sol.n_reoptimised, sol.n_states, sol.solve_time_s
             );
+            assert_eq!(sol.status, DpStatus::Solved, "({dv}, {ns}, {neutral})");
+            if let Some(b) = &bench {
+                assert!((sol.trip_time_s / b.trip_time_s - 1.0).abs() <= 1e-3, "({dv}, {ns}, {neutral}) time {} vs {}", sol.trip_time_s, b.trip_time_s);
+            }
+            savings.push(sav);
             if bench.is_none() {
                 bench = Some(sol);
             }
         }
         eprintln!("study {:.1} s", t_all.elapsed().as_secs_f64());
+        // (1,0.1,no) (2,1,no) (4,1,no) (2,1,yes) (4,1,yes)
+        assert!(savings[1] > 0.0 && savings[2] > savings[1] && savings[4] > savings[3], "{savings:?}");
+        assert!(savings[3] > savings[1] && savings[4] > savings[2], "neutral saves more: {savings:?}");
     }
 }
 

@@ -61,10 +61,13 @@ fn benchmark_beta_per_subsection_matches_the_direct_reference() {
 }
 
 /// The whole cycle, PMP against DP, with solve times (run by hand for BENCHMARKS.md):
-/// `cargo test --workspace --locked --test golden pmp::whole_cycle -- --ignored --nocapture`
+/// `cargo test --workspace --locked --test golden pmp::whole_cycle -- --ignored --nocapture`.
+/// Prints every row, then fails on every row outside the tolerances (energy 0.5 %,
+/// trip time 0.2 %): today the benchmark's time and the regen row (README PMP section).
 #[test]
 #[ignore]
 fn whole_cycle() {
+    let mut outside = Vec::new();
     for (dv, ns, bench) in [(1.0, 0.5, true), (4.0, 1.0, false)] {
         let (c, force) = urban_corridor(dv, ns);
         for regen in [false, true] {
@@ -92,6 +95,10 @@ fn whole_cycle() {
                 p.sections.len() - approx,
                 p.sections.len()
             );
+            if de.abs() >= 0.005 || dt.abs() >= 0.002 {
+                outside.push(format!("({dv}, {ns}) bench {bench} regen {regen}: energy {:+.3} %, time {:+.3} %", 100.0 * de, 100.0 * dt));
+            }
         }
     }
+    assert!(outside.is_empty(), "outside the tolerances: {outside:#?}");
 }
