@@ -539,12 +539,23 @@ enum Event {
     Upper { label: f64 },
     /// K reached the upper bound where no braking is needed (full-power rejoin on K_u).
     UpperFree,
+    /// K reached the upper bound where holding it needs braking within the regenerative limit
+    /// but K_u > K_sr: no partial regeneration there (4.29a), the link must stay below.
+    UpperAboveKsr,
     /// ψ fell to 0 off the constraint.
     PsiZero,
     /// K fell to the lower bound.
     Lower,
     /// The end of the section.
     End,
+}
+
+/// What holding the upper bound needs on one interval ([`Section::upper_kind`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum UpperKind {
+    Free,
+    Braking { label: f64 },
+    AboveRegenBalance,
 }
 
 /// One integrated link: samples at grid points after the start, and the event.
@@ -639,11 +650,14 @@ impl Section<'_> {
                 let cross = |ga: f64, gb: f64| -> Option<f64> { (ga < 0.0 && gb >= 0.0).then(|| ga / (ga - gb)) };
                 let (hua, hub) = (k - self.k_hi_at(w, fr_a), kn - self.k_hi_at(w, fr_b));
                 if let Some(x) = cross(hua, hub).or_else(|| (first && sub == 0 && hua >= -1e-9 * scale_k && hub > hua).then_some(0.0)) {
-                    let lab = match self.path.class[w] {
-                        _ if self.path.f_req_upper[w] >= 0.0 => None,
-                        _ => Some(if self.regen && -self.path.f_req_upper[w] <= self.force.max_regen_force(kn) { self.force.gamma_r } else { 0.0 }),
-                    };
-                    consider(x, lab.map_or(Event::UpperFree, |label| Event::Upper { label }));
+                    consider(
+                        x,
+                        match self.upper_kind(w) {
+                            UpperKind::Free => Event::UpperFree,
+                            UpperKind::Braking { label } => Event::Upper { label },
+                            UpperKind::AboveRegenBalance => Event::UpperAboveKsr,
+                        },
+                    );
                 }
                 if forced_full_power {
                     let anchor = matches!(self.path.class[w], PathClass::PartialPower | PathClass::UpperBraking { .. });
@@ -693,14 +707,54 @@ impl Section<'_> {
         LinkRun { samples, event: Event::End, ev_w: n - 1, ev_s: self.s(n - 1), ev_k: k, ev_psi: psi }
     }
 
+    /// What holding K_u on interval w needs (4.3.4, 4.3.5): nothing, partial regeneration
+    /// (ψ = γ_r, only where K_u ≤ K_sr: 4.29a has µ_u = β √(m/(2K)³) − γ_r ρA_f c_d/m ≥ 0
+    /// there), or partial braking (ψ = 0, where the regenerative limit does not suffice; 4.31a
+    /// has µ_u > 0 everywhere).
+    fn upper_kind(&self, w: usize) -> UpperKind {
+        let fr = -self.path.f_req_upper[w];
+        if fr <= 0.0 {
+            return UpperKind::Free;
+        }
+        let kbar = 0.5 * (self.path.k_hi[w] + self.path.k_hi[w + 1]);
+        if !self.regen || fr > self.force.max_regen_force(kbar) {
+            return UpperKind::Braking { label: 0.0 };
+        }
+        let beta = 0.5 * (self.beta.at(self.i0 + w) + self.beta.at(self.i0 + w + 1));
+        if kbar <= stabilisation_regen_energy(self.force, beta) * (1.0 + 1e-9) {
+            UpperKind::Braking { label: self.force.gamma_r }
+        } else {
+            UpperKind::AboveRegenBalance
+        }
+    }
+
     /// Residual of a coasting link (positive: left too late / ψ too high).
     fn residual(&self, r: &LinkRun) -> f64 {
         let scale_k = self.path.k_hi.iter().cloned().fold(1.0, f64::max);
         let frac = ((r.ev_s - self.s(r.ev_w)) / (self.s((r.ev_w + 1).min(self.n() - 1)) - self.s(r.ev_w)).max(1e-12)).clamp(0.0, 1.0);
         match r.event {
             Event::PsiOne => (r.ev_k - self.k_path_at(r.ev_w, frac)) / scale_k,
-            Event::Upper { label } => r.ev_psi - label,
+            // arriving below the label closes too: ψ jumps up at the entry of K_u (4.32,
+            // h_K = −1); the latest such exit (or the highest ψ(s⁺)) is the bracket's boundary
+            Event::Upper { label } => {
+                // met at the far end of its interval (a corner of K_u): the arc entered is the
+                // next interval's, whose label may be higher (friction → regeneration where
+                // the drop of the bound ends) or which needs no braking at all
+                let next = r.ev_w + 1;
+                let lab = if next + 1 < self.n() && self.s(next) - r.ev_s <= 0.05 {
+                    match self.upper_kind(next) {
+                        UpperKind::Braking { label: l2 } => label.max(l2),
+                        UpperKind::Free => f64::INFINITY,
+                        UpperKind::AboveRegenBalance => label,
+                    }
+                } else {
+                    label
+                };
+                (r.ev_psi - lab).max(0.0)
+            }
             Event::UpperFree => 1.0,
+            // on K_u above K_sr partial regeneration is excluded (4.29a): too fast, too late
+            Event::UpperAboveKsr => 1.0,
             Event::PsiZero => (r.ev_k - self.k_hi_at(r.ev_w, frac)) / scale_k - 1e-12,
             Event::Lower => -1.0,
             Event::End => -1.0,
@@ -823,7 +877,7 @@ fn solve_section(sec: &Section) -> Built {
                     }
                     // full power reaching the path: ψ from backward integration (set below)
                 }
-                Event::Upper { .. } => {
+                Event::Upper { .. } | Event::UpperAboveKsr => {
                     // full power hit the braking part of K_u before any ψ = 1 anchor: short-section
                     // case, shoot on the switch point to coasting along this full-power curve
                     let we = run.ev_w;
@@ -1099,7 +1153,7 @@ fn link_coast_inner(sec: &Section, b: &Built, lo: usize, hi: usize) -> Option<(u
         }
     }
     let (wa, runa, ra) = eval(a);
-    if ra >= 0.0 {
+    if ra > 0.0 {
         // even the earliest exit arrives with ψ too high: it may graze K_l on the way
         if ra > 1e-3 {
             if let Some(chain) = graze_lower(sec, &runa) {
@@ -1128,6 +1182,9 @@ fn link_coast_inner(sec: &Section, b: &Built, lo: usize, hi: usize) -> Option<(u
     }
     if best.2.abs() <= 1e-3 {
         return Some(best);
+    }
+    if last_a.2.abs() <= 1e-3 && matches!(last_a.1.event, Event::Upper { .. }) {
+        return Some(last_a);
     }
     trace!("no root on [{}, {}]: late side {:?} at {} psi {} res {}; early side {:?} at {} k {} res {}", sec.s(lo), sec.s(hi), best.1.event, best.1.ev_s, best.1.ev_psi, best.2, last_a.1.event, last_a.1.ev_s, last_a.1.ev_k, last_a.2);
     // The coast touches K_u at a corner where the bound stops needing braking (it rises or
@@ -1167,12 +1224,20 @@ fn shoot_psi(sec: &Section, w: usize, k0: f64, lo: f64, hi: f64) -> Option<(Link
         (run, r)
     };
     let (mut a, mut z) = (lo, hi);
+    if cfg!(test) && std::env::var("PMP_TRACE2").is_ok() {
+        for q in 0..=40 {
+            let p = lo + (hi - lo) * q as f64 / 40.0;
+            let (r, res) = eval(p);
+            trace!("   shoot psi {p} -> {:?} at {} k {} psi {} res {res}", r.event, r.ev_s, r.ev_k, r.ev_psi);
+        }
+    }
     let (_, ra) = eval(a);
     let (run_z, rz) = eval(z);
-    if !(ra < 0.0 && rz > 0.0) {
+    if !(ra <= 0.0 && rz > 0.0) {
         return None;
     }
     let mut best = (run_z, rz);
+    let mut early: Option<(LinkRun, f64)> = None;
     for _ in 0..60 {
         let m = 0.5 * (a + z);
         let (run, r) = eval(m);
@@ -1181,9 +1246,17 @@ fn shoot_psi(sec: &Section, w: usize, k0: f64, lo: f64, hi: f64) -> Option<(Link
             best = (run, r);
         } else {
             a = m;
+            early = Some((run, r));
         }
         if z - a < 1e-13 {
             break;
+        }
+    }
+    // a discontinuous residual (the late side meets another arc of K_u): the early side closes
+    // when it enters K_u below the label (a positive jump at the entry, 4.32)
+    if best.1.abs() > 1e-3 {
+        if let Some(e) = early.filter(|e| e.1.abs() <= 1e-3 && matches!(e.0.event, Event::Upper { .. })) {
+            return Some(e);
         }
     }
     Some(best)
@@ -1229,10 +1302,11 @@ fn touch_lower(sec: &Section, ra: &LinkRun) -> Option<(LinkRun, f64)> {
     let (mut a, mut z) = (1e-9, psi_arr.min(1.0 - 1e-9));
     let (_, rz) = eval(z);
     let (_, r0) = eval(a);
-    if !(r0 < 0.0 && rz > 0.0) {
+    if !(r0 <= 0.0 && rz > 0.0) {
         return None;
     }
     let mut best = None;
+    let mut early: Option<(LinkRun, f64)> = None;
     for _ in 0..60 {
         let m = 0.5 * (a + z);
         let (run, r) = eval(m);
@@ -1241,9 +1315,16 @@ fn touch_lower(sec: &Section, ra: &LinkRun) -> Option<(LinkRun, f64)> {
             best = Some((run, r));
         } else {
             a = m;
+            early = Some((run, r));
         }
         if z - a < 1e-12 {
             break;
+        }
+    }
+    // as in shoot_psi: the early side of a discontinuity closes by a jump at the entry of K_u
+    if best.as_ref().is_some_and(|b| b.1.abs() > 1e-3) {
+        if let Some(e) = early.filter(|e| e.1.abs() <= 1e-3 && matches!(e.0.event, Event::Upper { .. })) {
+            best = Some(e);
         }
     }
     let (run, r) = best?;
@@ -1263,7 +1344,7 @@ fn finish_link(sec: &Section, b: &mut Built, run: &LinkRun) -> usize {
             b.regime[run.ev_w] = Regime::Coasting;
             we
         }
-        Event::Upper { .. } | Event::UpperFree => enter_upper(sec, b, run),
+        Event::Upper { .. } | Event::UpperFree | Event::UpperAboveKsr => enter_upper(sec, b, run),
         _ => {
             let we = (run.ev_w + 1).min(n - 1);
             if b.k[we].is_nan() {
@@ -1283,10 +1364,16 @@ fn enter_upper(sec: &Section, b: &mut Built, run: &LinkRun) -> usize {
     // the interval of the entry: the regime the link arrives in (ψ → label from above)
     b.regime[run.ev_w] = regime_of_psi(sec.force, sec.regen, run.ev_psi.max(0.0) + 1e-6);
     b.k[w] = sec.path.k_hi[w];
+    // a link that met K_u above K_sr did not close (its residual is noted): ride the bound
+    // with partial regeneration there as the feasible fallback
+    let fallback = run.event == Event::UpperAboveKsr;
     while w + 1 < n && sec.path.f_req_upper[w] < 0.0 {
-        let fr = -sec.path.f_req_upper[w];
-        let kbar = 0.5 * (sec.path.k_hi[w] + sec.path.k_hi[w + 1]);
-        let p = if sec.regen && fr <= sec.force.max_regen_force(kbar) { sec.force.gamma_r } else { 0.0 };
+        let p = match sec.upper_kind(w) {
+            UpperKind::Braking { label } => label,
+            UpperKind::AboveRegenBalance if fallback => sec.force.gamma_r,
+            // K_u rises above K_sr while braking is still needed: leave the bound (4.29a)
+            _ => break,
+        };
         b.psi[w] = p;
         b.regime[w] = if p > 0.0 { Regime::PartialRegen } else { Regime::PartialBraking };
         w += 1;
@@ -1318,12 +1405,13 @@ fn leave_upper(sec: &Section, b: &mut Built, w: usize) -> usize {
     let (mut a, mut z) = (label + 1e-9, 1.0 - 1e-9);
     let (run_a, ra) = eval(a);
     let (run_z, rz) = eval(z);
-    let (run, res, p0) = if ra >= 0.0 {
+    let (run, res, p0) = if ra > 0.0 {
         (run_a, ra, a)
     } else if rz <= 0.0 {
         (run_z, rz, z)
     } else {
         let mut best = (run_z, rz, z);
+        let mut early = None;
         for _ in 0..60 {
             let m = 0.5 * (a + z);
             let (runm, rm) = eval(m);
@@ -1332,12 +1420,16 @@ fn leave_upper(sec: &Section, b: &mut Built, w: usize) -> usize {
                 best = (runm, rm, m);
             } else {
                 a = m;
+                early = Some((runm, rm, m));
             }
             if z - a < 1e-12 {
                 break;
             }
         }
-        best
+        match early {
+            Some(e) if best.1.abs() > 1e-3 && e.1.abs() <= 1e-3 && matches!(e.0.event, Event::Upper { .. }) => e,
+            _ => best,
+        }
     };
     b.links += 1;
     if res.abs() > 1e-3 {
