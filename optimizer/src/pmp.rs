@@ -539,9 +539,6 @@ enum Event {
     Upper { label: f64 },
     /// K reached the upper bound where no braking is needed (full-power rejoin on K_u).
     UpperFree,
-    /// K reached the upper bound where holding it needs braking within the regenerative limit
-    /// but K_u > K_sr: no partial regeneration there (4.29a), the link must stay below.
-    UpperAboveKsr,
     /// ψ fell to 0 off the constraint.
     PsiZero,
     /// K fell to the lower bound.
@@ -655,7 +652,10 @@ impl Section<'_> {
                         match self.upper_kind(w) {
                             UpperKind::Free => Event::UpperFree,
                             UpperKind::Braking { label } => Event::Upper { label },
-                            UpperKind::AboveRegenBalance => Event::UpperAboveKsr,
+                            // not an extremal (4.29a), but the free K_sr arc that should
+                            // replace it is not linked: arrive as on a regeneration arc and let
+                            // enter_upper mark the section approximate
+                            UpperKind::AboveRegenBalance => Event::Upper { label: self.force.gamma_r },
                         },
                     );
                 }
@@ -745,7 +745,7 @@ impl Section<'_> {
                     match self.upper_kind(next) {
                         UpperKind::Braking { label: l2 } => label.max(l2),
                         UpperKind::Free => f64::INFINITY,
-                        UpperKind::AboveRegenBalance => label,
+                        UpperKind::AboveRegenBalance => label.max(self.force.gamma_r),
                     }
                 } else {
                     label
@@ -753,8 +753,6 @@ impl Section<'_> {
                 (r.ev_psi - lab).max(0.0)
             }
             Event::UpperFree => 1.0,
-            // on K_u above K_sr partial regeneration is excluded (4.29a): too fast, too late
-            Event::UpperAboveKsr => 1.0,
             Event::PsiZero => (r.ev_k - self.k_hi_at(r.ev_w, frac)) / scale_k - 1e-12,
             Event::Lower => -1.0,
             Event::End => -1.0,
@@ -877,7 +875,7 @@ fn solve_section(sec: &Section) -> Built {
                     }
                     // full power reaching the path: ψ from backward integration (set below)
                 }
-                Event::Upper { .. } | Event::UpperAboveKsr => {
+                Event::Upper { .. } => {
                     // full power hit the braking part of K_u before any ψ = 1 anchor: short-section
                     // case, shoot on the switch point to coasting along this full-power curve
                     let we = run.ev_w;
@@ -1344,7 +1342,7 @@ fn finish_link(sec: &Section, b: &mut Built, run: &LinkRun) -> usize {
             b.regime[run.ev_w] = Regime::Coasting;
             we
         }
-        Event::Upper { .. } | Event::UpperFree | Event::UpperAboveKsr => enter_upper(sec, b, run),
+        Event::Upper { .. } | Event::UpperFree => enter_upper(sec, b, run),
         _ => {
             let we = (run.ev_w + 1).min(n - 1);
             if b.k[we].is_nan() {
@@ -1364,15 +1362,18 @@ fn enter_upper(sec: &Section, b: &mut Built, run: &LinkRun) -> usize {
     // the interval of the entry: the regime the link arrives in (ψ → label from above)
     b.regime[run.ev_w] = regime_of_psi(sec.force, sec.regen, run.ev_psi.max(0.0) + 1e-6);
     b.k[w] = sec.path.k_hi[w];
-    // a link that met K_u above K_sr did not close (its residual is noted): ride the bound
-    // with partial regeneration there as the feasible fallback
-    let fallback = run.event == Event::UpperAboveKsr;
     while w + 1 < n && sec.path.f_req_upper[w] < 0.0 {
         let p = match sec.upper_kind(w) {
             UpperKind::Braking { label } => label,
-            UpperKind::AboveRegenBalance if fallback => sec.force.gamma_r,
-            // K_u rises above K_sr while braking is still needed: leave the bound (4.29a)
-            _ => break,
+            UpperKind::AboveRegenBalance => {
+                // partial regeneration on K_u > K_sr has µ_u < 0 (4.29a): feasible, not an
+                // extremal; the optimum holds K_sr below the bound (4.29b, not linked yet)
+                let beta = 0.5 * (sec.beta.at(sec.i0 + w) + sec.beta.at(sec.i0 + w + 1));
+                let ksr = stabilisation_regen_energy(sec.force, beta);
+                note(b, SectionStatus::Approximate { at_s_m: sec.s(w), residual: (sec.path.k_hi[w] - ksr) / ksr });
+                sec.force.gamma_r
+            }
+            UpperKind::Free => break,
         };
         b.psi[w] = p;
         b.regime[w] = if p > 0.0 { Regime::PartialRegen } else { Regime::PartialBraking };
