@@ -739,12 +739,13 @@ impl Section<'_> {
             Event::Upper { label } => {
                 // met at the far end of its interval (a corner of K_u): the arc entered is the
                 // next interval's, whose label may be higher (friction → regeneration where
-                // the drop of the bound ends) or which needs no braking at all
+                // the drop of the bound ends; a corner that needs no braking after it is the
+                // corner touch of link_coast_inner)
                 let next = r.ev_w + 1;
                 let lab = if next + 1 < self.n() && self.s(next) - r.ev_s <= 0.05 {
                     match self.upper_kind(next) {
                         UpperKind::Braking { label: l2 } => label.max(l2),
-                        UpperKind::Free => f64::INFINITY,
+                        UpperKind::Free => label,
                         UpperKind::AboveRegenBalance => label.max(self.force.gamma_r),
                     }
                 } else {
