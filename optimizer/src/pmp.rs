@@ -1360,6 +1360,7 @@ fn enter_upper(sec: &Section, b: &mut Built, run: &LinkRun) -> usize {
     let n = sec.n();
     trace!("enter_upper at s {} ev {:?} k {} khi {} psi {}", run.ev_s, run.event, run.ev_k, sec.path.k_hi[(run.ev_w + 1).min(n - 1)], run.ev_psi);
     let mut w = (run.ev_w + 1).min(n - 1);
+    let entry = w;
     // the interval of the entry: the regime the link arrives in (ψ → label from above)
     b.regime[run.ev_w] = regime_of_psi(sec.force, sec.regen, run.ev_psi.max(0.0) + 1e-6);
     b.k[w] = sec.path.k_hi[w];
@@ -1376,6 +1377,12 @@ fn enter_upper(sec: &Section, b: &mut Built, run: &LinkRun) -> usize {
             }
             UpperKind::Free => break,
         };
+        if w > entry && p < b.psi[w - 1] {
+            // partial regeneration followed on the bound by partial braking: a negative jump
+            // of ψ on K_u, which 4.32 excludes — feasible, not an extremal (the optimum leaves
+            // K_u earlier with full regeneration; not linked, README "Regenerative braking")
+            note(b, SectionStatus::Approximate { at_s_m: sec.s(w), residual: p - b.psi[w - 1] });
+        }
         b.psi[w] = p;
         b.regime[w] = if p > 0.0 { Regime::PartialRegen } else { Regime::PartialBraking };
         w += 1;
@@ -1961,6 +1968,36 @@ pub(crate) mod urban {
         assert!(with.totals.energy_net_j < without.totals.energy_net_j, "regen {} vs no regen {}", with.totals.energy_net_j, without.totals.energy_net_j);
         assert!(with.totals.cost_j >= d.totals.cost_j * (1.0 - 5e-4), "PMP cost {} below the DP optimum {}", with.totals.cost_j, d.totals.cost_j);
         assert!(with.totals.max_traction_excess_n < 1.0, "K jumps (traction excess {} N)", with.totals.max_traction_excess_n);
+    }
+
+    /// Section 7 of the (4 km/h, 1) corridor with regeneration at v_s = 35 km/h: a 4–5 %
+    /// descent into a stop where K_u first drops steeply (friction, ψ = 0) and then flattens
+    /// at 19 km/h (partial regeneration, ψ = γ_r). The extremal leaves K_l with a negative jump
+    /// of ψ (4.32), coasts, brakes with full regeneration below K_u and enters K_u at the corner
+    /// where the drop ends, ψ jumping up to γ_r there (4.32, h_K = −1). Before, the link only
+    /// knew the friction label of the drop and arrived with ψ 0.27 too high (PMP cost +540 kJ
+    /// above the DP; now +123 kJ). What is left is the last 30 m: the PMP rides K_u into the
+    /// final friction drop, the DP leaves K_u earlier with full regeneration (README
+    /// "Regenerative braking"); the section is reported `approximate` there.
+    #[test]
+    fn regen_link_enters_the_upper_bound_at_the_corner_below_a_drop() {
+        use crate::pmp::{self, Beta, PmpSettings, Regime, SectionStatus};
+        let (c, force) = urban_corridor(4.0, 1.0);
+        let part = slice(&c, 7, 7);
+        let p = pmp::solve(&part, &force, &PmpSettings::new(Beta::Constant(force.beta_for_speed(35.0 / 3.6)), true)).unwrap();
+        // what is still wrong is reported: the partial-regeneration arc of K_u ends in the
+        // friction drop before the stop with a negative jump of ψ on the bound (4.32 excludes
+        // it), at 4936 m; the link before it closes (it was the section's first defect)
+        match p.sections[0].status {
+            SectionStatus::Approximate { at_s_m, residual } => {
+                assert!((4930.0..4944.0).contains(&at_s_m) && residual < 0.0, "{:?}", p.sections[0].status)
+            }
+            ref st => panic!("{st:?}"),
+        }
+        // full regeneration below K_u, then a positive jump of ψ onto a partial-regeneration arc
+        let entry = (1..part.len()).find(|&i| p.regime[i - 1] == Regime::FullRegen && p.regime[i] == Regime::PartialRegen).expect("full regen → partial regen");
+        assert!(p.psi[entry] - p.psi[entry - 1] > 0.02, "ψ {} → {} at {}", p.psi[entry - 1], p.psi[entry], part.s_m[entry]);
+        assert!((p.k_j[entry] - force.kinetic_energy(part.v_hi_mps[entry])).abs() < 1.0, "on K_u at the entry");
     }
 
     /// Known failure (issue 5): the target of the issue with regeneration on the same sections.
