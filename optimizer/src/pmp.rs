@@ -72,13 +72,17 @@
 //! # What is partial (stated honestly)
 //!
 //! * **Regenerative braking is not validated** (README, "Regenerative braking"): on the whole
-//!   Urban Delivery cycle the PMP is +7.5 % above [`crate::energy_dp`] in net energy. Missing:
+//!   Urban Delivery cycle the PMP is +6.8 % above [`crate::energy_dp`] in net energy. Missing:
 //!   free-space partial regeneration at K_sr and on K_l (4.29b, 4.29c) is not linked (links
 //!   pass ψ = γ_r as full regeneration); partial regeneration on K_u is used also where
-//!   K_u > K_sr, which 4.29a excludes (µ_u < 0); and a partial-regeneration arc on K_u followed
-//!   on the bound by partial braking (a negative jump of ψ on the upper bound, excluded by 4.32)
-//!   is not replaced by the descent with full regeneration below K_u that the DP takes on steep
-//!   downhills. Regenerative runs are therefore upper bounds on the true optimum.
+//!   K_u > K_sr, which 4.29a excludes (µ_u < 0) — the section is then `approximate`; and a
+//!   partial-regeneration arc on K_u followed on the bound by partial braking (a negative jump
+//!   of ψ on the upper bound, excluded by 4.32, also reported `approximate`) is not replaced by
+//!   the descent with full regeneration below K_u that the DP takes on steep downhills.
+//!   Regenerative runs are therefore upper bounds on the true optimum.
+//! * **Entering K_u below the label.** A link arriving on a braking arc of K_u with ψ below its
+//!   label closes (ψ jumps up at the entry, 4.32 with h_K = −1); at the far end of a friction
+//!   interval where K_u flattens into a regeneration arc, the arc entered is the latter.
 //! * A climb the truck cannot hold at K_s is taken with full power from the last admissible point
 //!   (no run-up before it); exact when the path lies on K_u, slightly suboptimal otherwise.
 //! * A link whose residual has no sign change is taken at the best end of its bracket and the
@@ -2001,13 +2005,13 @@ pub(crate) mod urban {
     }
 
     /// Known failure (issue 5): the target of the issue with regeneration on the same sections.
-    /// Measured (release): PMP 2.9653 MJ net vs DP 1.6946 MJ (+75.0 %), trip time 226.5 vs
-    /// 234.5 s (−3.4 %). On these steep downhills the DP brakes early with full regeneration
+    /// Measured (release): PMP 2.4926 MJ net vs DP 1.6946 MJ (+47.1 %; was 2.9653 MJ, +75.0 %,
+    /// before links could enter K_u below the label), trip time 229.1 vs 234.5 s (−2.3 %). On these steep downhills the DP brakes early with full regeneration
     /// below K_u, so that the 100 kW regeneration limit absorbs the descent and little is left
     /// for friction braking before the stop; the PMP rides K_u with partial regeneration and
     /// brakes by friction where the bound drops (README, "Regenerative braking").
     #[test]
-    #[ignore = "known failure: PMP with regeneration +75 % net energy vs the DP on sections 4-7 (README)"]
+    #[ignore = "known failure: PMP with regeneration +47 % net energy vs the DP on sections 4-7 (README)"]
     fn pmp_matches_energy_dp_with_regen_on_urban_delivery_sections_4_to_7() {
         use crate::energy_dp::{self, EnergyDpSettings};
         use crate::pmp::{self, Beta, PmpSettings};
