@@ -72,13 +72,17 @@
 //! # What is partial (stated honestly)
 //!
 //! * **Regenerative braking is not validated** (README, "Regenerative braking"): on the whole
-//!   Urban Delivery cycle the PMP is +7.5 % above [`crate::energy_dp`] in net energy. Missing:
+//!   Urban Delivery cycle the PMP is +6.8 % above [`crate::energy_dp`] in net energy. Missing:
 //!   free-space partial regeneration at K_sr and on K_l (4.29b, 4.29c) is not linked (links
 //!   pass ψ = γ_r as full regeneration); partial regeneration on K_u is used also where
-//!   K_u > K_sr, which 4.29a excludes (µ_u < 0); and a partial-regeneration arc on K_u followed
-//!   on the bound by partial braking (a negative jump of ψ on the upper bound, excluded by 4.32)
-//!   is not replaced by the descent with full regeneration below K_u that the DP takes on steep
-//!   downhills. Regenerative runs are therefore upper bounds on the true optimum.
+//!   K_u > K_sr, which 4.29a excludes (µ_u < 0) — the section is then `approximate`; and a
+//!   partial-regeneration arc on K_u followed on the bound by partial braking (a negative jump
+//!   of ψ on the upper bound, excluded by 4.32, also reported `approximate`) is not replaced by
+//!   the descent with full regeneration below K_u that the DP takes on steep downhills.
+//!   Regenerative runs are therefore upper bounds on the true optimum.
+//! * **Entering K_u below the label.** A link arriving on a braking arc of K_u with ψ below its
+//!   label closes (ψ jumps up at the entry, 4.32 with h_K = −1); at the far end of a friction
+//!   interval where K_u flattens into a regeneration arc, the arc entered is the latter.
 //! * A climb the truck cannot hold at K_s is taken with full power from the last admissible point
 //!   (no run-up before it); exact when the path lies on K_u, slightly suboptimal otherwise.
 //! * A link whose residual has no sign change is taken at the best end of its bracket and the
@@ -547,6 +551,14 @@ enum Event {
     End,
 }
 
+/// What holding the upper bound needs on one interval ([`Section::upper_kind`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum UpperKind {
+    Free,
+    Braking { label: f64 },
+    AboveRegenBalance,
+}
+
 /// One integrated link: samples at grid points after the start, and the event.
 struct LinkRun {
     /// (grid offset w, K, ψ) at each grid point passed.
@@ -639,11 +651,17 @@ impl Section<'_> {
                 let cross = |ga: f64, gb: f64| -> Option<f64> { (ga < 0.0 && gb >= 0.0).then(|| ga / (ga - gb)) };
                 let (hua, hub) = (k - self.k_hi_at(w, fr_a), kn - self.k_hi_at(w, fr_b));
                 if let Some(x) = cross(hua, hub).or_else(|| (first && sub == 0 && hua >= -1e-9 * scale_k && hub > hua).then_some(0.0)) {
-                    let lab = match self.path.class[w] {
-                        _ if self.path.f_req_upper[w] >= 0.0 => None,
-                        _ => Some(if self.regen && -self.path.f_req_upper[w] <= self.force.max_regen_force(kn) { self.force.gamma_r } else { 0.0 }),
-                    };
-                    consider(x, lab.map_or(Event::UpperFree, |label| Event::Upper { label }));
+                    consider(
+                        x,
+                        match self.upper_kind(w) {
+                            UpperKind::Free => Event::UpperFree,
+                            UpperKind::Braking { label } => Event::Upper { label },
+                            // not an extremal (4.29a), but the free K_sr arc that should
+                            // replace it is not linked: arrive as on a regeneration arc and let
+                            // enter_upper mark the section approximate
+                            UpperKind::AboveRegenBalance => Event::Upper { label: self.force.gamma_r },
+                        },
+                    );
                 }
                 if forced_full_power {
                     let anchor = matches!(self.path.class[w], PathClass::PartialPower | PathClass::UpperBraking { .. });
@@ -693,13 +711,52 @@ impl Section<'_> {
         LinkRun { samples, event: Event::End, ev_w: n - 1, ev_s: self.s(n - 1), ev_k: k, ev_psi: psi }
     }
 
+    /// What holding K_u on interval w needs (4.3.4, 4.3.5): nothing, partial regeneration
+    /// (ψ = γ_r, only where K_u ≤ K_sr: 4.29a has µ_u = β √(m/(2K)³) − γ_r ρA_f c_d/m ≥ 0
+    /// there), or partial braking (ψ = 0, where the regenerative limit does not suffice; 4.31a
+    /// has µ_u > 0 everywhere).
+    fn upper_kind(&self, w: usize) -> UpperKind {
+        let fr = -self.path.f_req_upper[w];
+        if fr <= 0.0 {
+            return UpperKind::Free;
+        }
+        let kbar = 0.5 * (self.path.k_hi[w] + self.path.k_hi[w + 1]);
+        if !self.regen || fr > self.force.max_regen_force(kbar) {
+            return UpperKind::Braking { label: 0.0 };
+        }
+        let beta = 0.5 * (self.beta.at(self.i0 + w) + self.beta.at(self.i0 + w + 1));
+        if kbar <= stabilisation_regen_energy(self.force, beta) * (1.0 + 1e-9) {
+            UpperKind::Braking { label: self.force.gamma_r }
+        } else {
+            UpperKind::AboveRegenBalance
+        }
+    }
+
     /// Residual of a coasting link (positive: left too late / ψ too high).
     fn residual(&self, r: &LinkRun) -> f64 {
         let scale_k = self.path.k_hi.iter().cloned().fold(1.0, f64::max);
         let frac = ((r.ev_s - self.s(r.ev_w)) / (self.s((r.ev_w + 1).min(self.n() - 1)) - self.s(r.ev_w)).max(1e-12)).clamp(0.0, 1.0);
         match r.event {
             Event::PsiOne => (r.ev_k - self.k_path_at(r.ev_w, frac)) / scale_k,
-            Event::Upper { label } => r.ev_psi - label,
+            // arriving below the label closes too: ψ jumps up at the entry of K_u (4.32,
+            // h_K = −1); the latest such exit (or the highest ψ(s⁺)) is the bracket's boundary
+            Event::Upper { label } => {
+                // met at the far end of its interval (a corner of K_u): the arc entered is the
+                // next interval's, whose label may be higher (friction → regeneration where
+                // the drop of the bound ends; a corner that needs no braking after it is the
+                // corner touch of link_coast_inner)
+                let next = r.ev_w + 1;
+                let lab = if next + 1 < self.n() && self.s(next) - r.ev_s <= 0.05 {
+                    match self.upper_kind(next) {
+                        UpperKind::Braking { label: l2 } => label.max(l2),
+                        UpperKind::Free => label,
+                        UpperKind::AboveRegenBalance => label.max(self.force.gamma_r),
+                    }
+                } else {
+                    label
+                };
+                (r.ev_psi - lab).max(0.0)
+            }
             Event::UpperFree => 1.0,
             Event::PsiZero => (r.ev_k - self.k_hi_at(r.ev_w, frac)) / scale_k - 1e-12,
             Event::Lower => -1.0,
@@ -1099,7 +1156,7 @@ fn link_coast_inner(sec: &Section, b: &Built, lo: usize, hi: usize) -> Option<(u
         }
     }
     let (wa, runa, ra) = eval(a);
-    if ra >= 0.0 {
+    if ra > 0.0 {
         // even the earliest exit arrives with ψ too high: it may graze K_l on the way
         if ra > 1e-3 {
             if let Some(chain) = graze_lower(sec, &runa) {
@@ -1128,6 +1185,9 @@ fn link_coast_inner(sec: &Section, b: &Built, lo: usize, hi: usize) -> Option<(u
     }
     if best.2.abs() <= 1e-3 {
         return Some(best);
+    }
+    if last_a.2.abs() <= 1e-3 && matches!(last_a.1.event, Event::Upper { .. }) {
+        return Some(last_a);
     }
     trace!("no root on [{}, {}]: late side {:?} at {} psi {} res {}; early side {:?} at {} k {} res {}", sec.s(lo), sec.s(hi), best.1.event, best.1.ev_s, best.1.ev_psi, best.2, last_a.1.event, last_a.1.ev_s, last_a.1.ev_k, last_a.2);
     // The coast touches K_u at a corner where the bound stops needing braking (it rises or
@@ -1167,12 +1227,20 @@ fn shoot_psi(sec: &Section, w: usize, k0: f64, lo: f64, hi: f64) -> Option<(Link
         (run, r)
     };
     let (mut a, mut z) = (lo, hi);
+    if cfg!(test) && std::env::var("PMP_TRACE2").is_ok() {
+        for q in 0..=40 {
+            let p = lo + (hi - lo) * q as f64 / 40.0;
+            let (r, res) = eval(p);
+            trace!("   shoot psi {p} -> {:?} at {} k {} psi {} res {res}", r.event, r.ev_s, r.ev_k, r.ev_psi);
+        }
+    }
     let (_, ra) = eval(a);
     let (run_z, rz) = eval(z);
-    if !(ra < 0.0 && rz > 0.0) {
+    if !(ra <= 0.0 && rz > 0.0) {
         return None;
     }
     let mut best = (run_z, rz);
+    let mut early: Option<(LinkRun, f64)> = None;
     for _ in 0..60 {
         let m = 0.5 * (a + z);
         let (run, r) = eval(m);
@@ -1181,9 +1249,17 @@ fn shoot_psi(sec: &Section, w: usize, k0: f64, lo: f64, hi: f64) -> Option<(Link
             best = (run, r);
         } else {
             a = m;
+            early = Some((run, r));
         }
         if z - a < 1e-13 {
             break;
+        }
+    }
+    // a discontinuous residual (the late side meets another arc of K_u): the early side closes
+    // when it enters K_u below the label (a positive jump at the entry, 4.32)
+    if best.1.abs() > 1e-3 {
+        if let Some(e) = early.filter(|e| e.1.abs() <= 1e-3 && matches!(e.0.event, Event::Upper { .. })) {
+            return Some(e);
         }
     }
     Some(best)
@@ -1229,10 +1305,11 @@ fn touch_lower(sec: &Section, ra: &LinkRun) -> Option<(LinkRun, f64)> {
     let (mut a, mut z) = (1e-9, psi_arr.min(1.0 - 1e-9));
     let (_, rz) = eval(z);
     let (_, r0) = eval(a);
-    if !(r0 < 0.0 && rz > 0.0) {
+    if !(r0 <= 0.0 && rz > 0.0) {
         return None;
     }
     let mut best = None;
+    let mut early: Option<(LinkRun, f64)> = None;
     for _ in 0..60 {
         let m = 0.5 * (a + z);
         let (run, r) = eval(m);
@@ -1241,9 +1318,16 @@ fn touch_lower(sec: &Section, ra: &LinkRun) -> Option<(LinkRun, f64)> {
             best = Some((run, r));
         } else {
             a = m;
+            early = Some((run, r));
         }
         if z - a < 1e-12 {
             break;
+        }
+    }
+    // as in shoot_psi: the early side of a discontinuity closes by a jump at the entry of K_u
+    if best.as_ref().is_some_and(|b| b.1.abs() > 1e-3) {
+        if let Some(e) = early.filter(|e| e.1.abs() <= 1e-3 && matches!(e.0.event, Event::Upper { .. })) {
+            best = Some(e);
         }
     }
     let (run, r) = best?;
@@ -1280,13 +1364,29 @@ fn enter_upper(sec: &Section, b: &mut Built, run: &LinkRun) -> usize {
     let n = sec.n();
     trace!("enter_upper at s {} ev {:?} k {} khi {} psi {}", run.ev_s, run.event, run.ev_k, sec.path.k_hi[(run.ev_w + 1).min(n - 1)], run.ev_psi);
     let mut w = (run.ev_w + 1).min(n - 1);
+    let entry = w;
     // the interval of the entry: the regime the link arrives in (ψ → label from above)
     b.regime[run.ev_w] = regime_of_psi(sec.force, sec.regen, run.ev_psi.max(0.0) + 1e-6);
     b.k[w] = sec.path.k_hi[w];
     while w + 1 < n && sec.path.f_req_upper[w] < 0.0 {
-        let fr = -sec.path.f_req_upper[w];
-        let kbar = 0.5 * (sec.path.k_hi[w] + sec.path.k_hi[w + 1]);
-        let p = if sec.regen && fr <= sec.force.max_regen_force(kbar) { sec.force.gamma_r } else { 0.0 };
+        let p = match sec.upper_kind(w) {
+            UpperKind::Braking { label } => label,
+            UpperKind::AboveRegenBalance => {
+                // partial regeneration on K_u > K_sr has µ_u < 0 (4.29a): feasible, not an
+                // extremal; the optimum holds K_sr below the bound (4.29b, not linked yet)
+                let beta = 0.5 * (sec.beta.at(sec.i0 + w) + sec.beta.at(sec.i0 + w + 1));
+                let ksr = stabilisation_regen_energy(sec.force, beta);
+                note(b, SectionStatus::Approximate { at_s_m: sec.s(w), residual: (sec.path.k_hi[w] - ksr) / ksr });
+                sec.force.gamma_r
+            }
+            UpperKind::Free => break,
+        };
+        if w > entry && p < b.psi[w - 1] {
+            // partial regeneration followed on the bound by partial braking: a negative jump
+            // of ψ on K_u, which 4.32 excludes — feasible, not an extremal (the optimum leaves
+            // K_u earlier with full regeneration; not linked, README "Regenerative braking")
+            note(b, SectionStatus::Approximate { at_s_m: sec.s(w), residual: p - b.psi[w - 1] });
+        }
         b.psi[w] = p;
         b.regime[w] = if p > 0.0 { Regime::PartialRegen } else { Regime::PartialBraking };
         w += 1;
@@ -1318,12 +1418,13 @@ fn leave_upper(sec: &Section, b: &mut Built, w: usize) -> usize {
     let (mut a, mut z) = (label + 1e-9, 1.0 - 1e-9);
     let (run_a, ra) = eval(a);
     let (run_z, rz) = eval(z);
-    let (run, res, p0) = if ra >= 0.0 {
+    let (run, res, p0) = if ra > 0.0 {
         (run_a, ra, a)
     } else if rz <= 0.0 {
         (run_z, rz, z)
     } else {
         let mut best = (run_z, rz, z);
+        let mut early = None;
         for _ in 0..60 {
             let m = 0.5 * (a + z);
             let (runm, rm) = eval(m);
@@ -1332,12 +1433,16 @@ fn leave_upper(sec: &Section, b: &mut Built, w: usize) -> usize {
                 best = (runm, rm, m);
             } else {
                 a = m;
+                early = Some((runm, rm, m));
             }
             if z - a < 1e-12 {
                 break;
             }
         }
-        best
+        match early {
+            Some(e) if best.1.abs() > 1e-3 && e.1.abs() <= 1e-3 && matches!(e.0.event, Event::Upper { .. }) => e,
+            _ => best,
+        }
     };
     b.links += 1;
     if res.abs() > 1e-3 {
@@ -1869,14 +1974,44 @@ pub(crate) mod urban {
         assert!(with.totals.max_traction_excess_n < 1.0, "K jumps (traction excess {} N)", with.totals.max_traction_excess_n);
     }
 
+    /// Section 7 of the (4 km/h, 1) corridor with regeneration at v_s = 35 km/h: a 4–5 %
+    /// descent into a stop where K_u first drops steeply (friction, ψ = 0) and then flattens
+    /// at 19 km/h (partial regeneration, ψ = γ_r). The extremal leaves K_l with a negative jump
+    /// of ψ (4.32), coasts, brakes with full regeneration below K_u and enters K_u at the corner
+    /// where the drop ends, ψ jumping up to γ_r there (4.32, h_K = −1). Before, the link only
+    /// knew the friction label of the drop and arrived with ψ 0.27 too high (PMP cost +540 kJ
+    /// above the DP; now +123 kJ). What is left is the last 30 m: the PMP rides K_u into the
+    /// final friction drop, the DP leaves K_u earlier with full regeneration (README
+    /// "Regenerative braking"); the section is reported `approximate` there.
+    #[test]
+    fn regen_link_enters_the_upper_bound_at_the_corner_below_a_drop() {
+        use crate::pmp::{self, Beta, PmpSettings, Regime, SectionStatus};
+        let (c, force) = urban_corridor(4.0, 1.0);
+        let part = slice(&c, 7, 7);
+        let p = pmp::solve(&part, &force, &PmpSettings::new(Beta::Constant(force.beta_for_speed(35.0 / 3.6)), true)).unwrap();
+        // what is still wrong is reported: the partial-regeneration arc of K_u ends in the
+        // friction drop before the stop with a negative jump of ψ on the bound (4.32 excludes
+        // it), at 4936 m; the link before it closes (it was the section's first defect)
+        match p.sections[0].status {
+            SectionStatus::Approximate { at_s_m, residual } => {
+                assert!((4930.0..4944.0).contains(&at_s_m) && residual < 0.0, "{:?}", p.sections[0].status)
+            }
+            ref st => panic!("{st:?}"),
+        }
+        // full regeneration below K_u, then a positive jump of ψ onto a partial-regeneration arc
+        let entry = (1..part.len()).find(|&i| p.regime[i - 1] == Regime::FullRegen && p.regime[i] == Regime::PartialRegen).expect("full regen → partial regen");
+        assert!(p.psi[entry] - p.psi[entry - 1] > 0.02, "ψ {} → {} at {}", p.psi[entry - 1], p.psi[entry], part.s_m[entry]);
+        assert!((p.k_j[entry] - force.kinetic_energy(part.v_hi_mps[entry])).abs() < 1.0, "on K_u at the entry");
+    }
+
     /// Known failure (issue 5): the target of the issue with regeneration on the same sections.
-    /// Measured (release): PMP 2.9653 MJ net vs DP 1.6946 MJ (+75.0 %), trip time 226.5 vs
-    /// 234.5 s (−3.4 %). On these steep downhills the DP brakes early with full regeneration
+    /// Measured (release): PMP 2.4926 MJ net vs DP 1.6946 MJ (+47.1 %; was 2.9653 MJ, +75.0 %,
+    /// before links could enter K_u below the label), trip time 229.1 vs 234.5 s (−2.3 %). On these steep downhills the DP brakes early with full regeneration
     /// below K_u, so that the 100 kW regeneration limit absorbs the descent and little is left
     /// for friction braking before the stop; the PMP rides K_u with partial regeneration and
     /// brakes by friction where the bound drops (README, "Regenerative braking").
     #[test]
-    #[ignore = "known failure: PMP with regeneration +75 % net energy vs the DP on sections 4-7 (README)"]
+    #[ignore = "known failure: PMP with regeneration +47 % net energy vs the DP on sections 4-7 (README)"]
     fn pmp_matches_energy_dp_with_regen_on_urban_delivery_sections_4_to_7() {
         use crate::energy_dp::{self, EnergyDpSettings};
         use crate::pmp::{self, Beta, PmpSettings};
