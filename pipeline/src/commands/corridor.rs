@@ -56,8 +56,7 @@ fn force_model(preset: &str) -> anyhow::Result<ForceModel> {
     if preset == "thesis-ch4" {
         return Ok(ForceModel::default());
     }
-    let v = corridor_optimizer::vehicle::Vehicle::load(preset).with_context(|| format!("loading vehicle `{preset}`"))?;
-    Ok(v.force)
+    Ok(super::load_vehicle(preset)?.force)
 }
 
 /// Settings from the config file (if any) with the flags applied, validated.
@@ -95,8 +94,8 @@ fn settings(a: &Args) -> anyhow::Result<CorridorSettings> {
 pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
     let st = settings(&args)?;
     let force = force_model(&args.vehicle)?;
-    let cycle = crate::cycle::read_reference_cycle(&args.cycle)?;
-    let stats = crate::corridor::read_decel_stats(&args.stats)?;
+    let cycle = super::read_cycle(&args.cycle)?;
+    let stats = super::read_stats(&args.stats)?;
     let build = build_corridor(&cycle, &stats, &force, &st)?;
     let settings_json = serde_json::json!({
         "corridor": &st,

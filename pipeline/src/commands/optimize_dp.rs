@@ -116,9 +116,9 @@ pub fn run(a: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
         accel_power_fraction: a.accel_power_fraction,
         repair_lower_bound: !a.no_repair_lower_bound,
     };
-    let cycle = crate::cycle::read_reference_cycle(&a.cycle)?;
-    let stats = crate::corridor::read_decel_stats(&a.stats)?;
-    let vehicle = corridor_optimizer::vehicle::Vehicle::load(&a.vehicle).with_context(|| format!("vehicle `{}`", a.vehicle))?;
+    let cycle = super::read_cycle(&a.cycle)?;
+    let stats = super::read_stats(&a.stats)?;
+    let vehicle = super::load_vehicle(&a.vehicle)?;
     let inputs = StudyInputs { cycle: &cycle, stats: &stats, vehicle: &vehicle };
     let n_total = settings.scenarios.len() + usize::from(!settings.scenarios.contains(&settings.benchmark));
     let bar = if g.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(n_total as u64) };

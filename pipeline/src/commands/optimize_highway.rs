@@ -15,7 +15,6 @@
 use anyhow::Context as _;
 use corridor_optimizer::heuristic::control::{self, Baseline, BaselineSettings, ControllerSettings, Run};
 use corridor_optimizer::heuristic::{self, PrecomputeSettings, Road, SectionKind};
-use corridor_optimizer::vehicle::Vehicle;
 use corridor_optimizer::{kmh_to_mps, mps_to_kmh};
 use polars::prelude::*;
 use std::collections::BTreeMap;
@@ -75,7 +74,7 @@ fn run_json(r: &Run, n_neutral: usize, n_fp: usize) -> serde_json::Value {
 pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
     let text = std::fs::read_to_string(&args.road).with_context(|| format!("reading road {}", args.road.display()))?;
     let road = Road::parse_csv(&text, &args.road.display().to_string())?;
-    let mut veh = Vehicle::load(&args.vehicle)?;
+    let mut veh = super::load_vehicle(&args.vehicle)?;
     if let Some(m) = args.mass_kg {
         anyhow::ensure!(m > 0.0, "--mass-kg must be positive");
         veh = veh.with_mass(m);

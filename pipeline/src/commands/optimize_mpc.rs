@@ -63,8 +63,7 @@ pub struct Args {
 
 /// The chapter 4 force model of a vehicle preset or TOML file (`thesis-ch4`: Table 4.1).
 fn force_model(name: &str) -> anyhow::Result<ForceModel> {
-    let v = corridor_optimizer::vehicle::Vehicle::load(name).with_context(|| format!("vehicle `{name}`"))?;
-    Ok(v.force)
+    Ok(super::load_vehicle(name)?.force)
 }
 
 /// Distance-weighted mean of the reference speed where it is above 1 m/s.
@@ -177,10 +176,8 @@ struct Row {
 /// Runs the command.
 pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
     let model = force_model(&args.vehicle)?;
-    let cycle = crate::cycle::read_reference_cycle(&args.cycle)
-        .with_context(|| format!("reading cycle {}", args.cycle.display()))?;
-    let table = crate::corridor::read_decel_stats(&args.stats)
-        .with_context(|| format!("reading statistics {}", args.stats.display()))?;
+    let cycle = super::read_cycle(&args.cycle)?;
+    let table = super::read_stats(&args.stats)?;
     let dwell_s = cycle.total_stop_s();
     let csettings = corridor_optimizer::corridor::CorridorSettings::chapter4(args.dv_kmh, args.nsigma)?;
     let build = corridor_optimizer::corridor::build_corridor(&cycle, &table, &model, &csettings)

@@ -462,9 +462,9 @@ pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
 /// Reads the cycle, statistics and vehicle and builds the benchmark and the grid's corridors.
 fn load_inputs(args: &Args, grid: &[(f64, f64)]) -> anyhow::Result<(String, ForceModel, Corridor, Vec<(f64, f64, Corridor)>)> {
     use corridor_optimizer::corridor::{CorridorSettings, build_corridor};
-    let cycle = crate::cycle::read_reference_cycle(&args.cycle).with_context(|| format!("reading cycle {}", args.cycle.display()))?;
-    let stats = crate::corridor::read_decel_stats(&args.stats).with_context(|| format!("reading statistics {}", args.stats.display()))?;
-    let vehicle = corridor_optimizer::vehicle::Vehicle::load(&args.vehicle).with_context(|| format!("loading vehicle `{}`", args.vehicle))?;
+    let cycle = super::read_cycle(&args.cycle)?;
+    let stats = super::read_stats(&args.stats)?;
+    let vehicle = super::load_vehicle(&args.vehicle)?;
     let force = vehicle.force.clone();
     let build = |dv: f64, ns: f64| -> anyhow::Result<Corridor> {
         let st = CorridorSettings::chapter4(dv, ns)?;

@@ -11,7 +11,6 @@
 use anyhow::{Context, bail};
 use corridor_optimizer::cycle::ReferenceCycle;
 use corridor_optimizer::sim::{self, DecelRule, SimSettings, SimStatus};
-use corridor_optimizer::vehicle::Vehicle;
 use polars::prelude::*;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -65,7 +64,7 @@ pub struct Summary {
 /// Runs the simulation and returns the summary and the trajectory table.
 pub fn simulate(args: &Args) -> anyhow::Result<(Summary, DataFrame)> {
     let cycle = ReferenceCycle::from_vdri_file(&args.cycle)?;
-    let mut vehicle = Vehicle::load(&args.vehicle).with_context(|| format!("loading vehicle `{}`", args.vehicle))?;
+    let mut vehicle = super::load_vehicle(&args.vehicle)?;
     if let Some(m) = args.mass_kg {
         if !(m.is_finite() && m > 0.0) {
             bail!("--mass-kg must be > 0, got {m}");
