@@ -361,8 +361,8 @@ fn read_traces(file: &InputFile, st: &StatsSettings, parallel_within_file: bool)
 fn reason_of(e: &crate::Error) -> String {
     match e {
         crate::Error::Rejected { reason, .. } => reason.clone(),
-        crate::Error::Io { source, .. } => format!("cannot read: {source}"),
-        crate::Error::Polars { source, .. } => format!("cannot read: {source}"),
+        crate::Error::Io { cause, .. } => format!("cannot read: {cause}"),
+        crate::Error::Polars { cause, .. } => format!("cannot read: {cause}"),
         other => other.to_string(),
     }
 }
