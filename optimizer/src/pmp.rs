@@ -72,7 +72,7 @@
 //! # What is partial (stated honestly)
 //!
 //! * **Regenerative braking is not validated** (README, "Regenerative braking"): on the whole
-//!   Urban Delivery cycle the PMP is +6.8 % above [`crate::energy_dp`] in net energy. Missing:
+//!   Urban Delivery cycle the PMP is +6.6 % above [`crate::energy_dp`] in net energy. Missing:
 //!   free-space partial regeneration at K_sr and on K_l (4.29b, 4.29c) is not linked (links
 //!   pass ψ = γ_r as full regeneration); partial regeneration on K_u is used also where
 //!   K_u > K_sr, which 4.29a excludes (µ_u < 0) — the section is then `approximate`; and a
@@ -1397,6 +1397,29 @@ fn enter_upper(sec: &Section, b: &mut Built, run: &LinkRun) -> usize {
     }
     let on_path = (b.k[w] - sec.path.k_path[w]).abs() <= 1e-6 * sec.path.k_hi[w].max(1.0);
     if on_path {
+        // With regeneration, the braking arc may end where the path stays on K_u as partial
+        // power (ψ = 1). The path then carries ψ up to 1 at once (a positive jump, allowed),
+        // but the extremal may instead leave K_u there with ψ(s⁺) just above γ_r (also a
+        // positive jump, 4.32 with h_K = −1): it coasts, falls into full regeneration and
+        // enters the next drop of K_u at its regeneration arc (section 0 of Urban Delivery:
+        // the DP leaves K_u at 1477 m and brakes at the 100 kW limit into the stop). Taken only
+        // when that link closes; without regeneration nothing changes.
+        if sec.regen && w > 0 && b.psi[w - 1] < 1.0 {
+            let ((run, res, p0), early) = leave_upper_shot(sec, b, w);
+            trace!("enter_upper: trial exit at s {} psi {} -> {:?} at {} psi {} res {}", sec.s(w), p0, run.event, run.ev_s, run.ev_psi, res);
+            if res.abs() <= 1e-3 && matches!(run.event, Event::Upper { .. }) {
+                trace!("enter_upper: leaves K_u at s {} with psi {} (on the path), closes at {} ({:?})", sec.s(w), p0, run.ev_s, run.event);
+                return leave_upper_write(sec, b, w, run, res, p0);
+            }
+            // the early side stays below K_u into the last interval before the stop: K(end) = 0
+            // is fixed there and ψ(end) free, so that link closes on the terminal condition
+            if let Some((run, _, p0)) = early {
+                if run.ev_w + 2 >= n && sec.path.k_hi[n - 1] <= 0.0 && matches!(run.event, Event::PsiZero | Event::End | Event::Upper { .. }) {
+                    trace!("enter_upper: leaves K_u at s {} with psi {} (on the path), ends at the stop ({:?} at {})", sec.s(w), p0, run.event, run.ev_s);
+                    return leave_upper_write(sec, b, w, run, 0.0, p0);
+                }
+            }
+        }
         return w;
     }
     leave_upper(sec, b, w)
@@ -1405,8 +1428,14 @@ fn enter_upper(sec: &Section, b: &mut Built, run: &LinkRun) -> usize {
 /// Leaves the upper bound at offset w (K = K_u) with a positive jump of ψ: shooting on
 /// ψ(s⁺) ∈ (label, 1) so that the coast ends with ψ = 1 on the path.
 fn leave_upper(sec: &Section, b: &mut Built, w: usize) -> usize {
+    let ((run, res, p0), _) = leave_upper_shot(sec, b, w);
+    leave_upper_write(sec, b, w, run, res, p0)
+}
+
+/// The shot of [`leave_upper`]: (link, residual, ψ(s⁺)), without writing anything, and the
+/// early side of the bracket where the residual has no root (None where it has one).
+fn leave_upper_shot(sec: &Section, b: &Built, w: usize) -> ((LinkRun, f64, f64), Option<(LinkRun, f64, f64)>) {
     let k0 = sec.path.k_hi[w];
-    b.k[w] = k0;
     // ψ on the braking arc just before the exit; the jump at the exit is positive (4.32)
     let before = if w > 0 { b.psi[w - 1] } else { f64::NAN };
     let label = if before.is_nan() { 0.0 } else { before.clamp(0.0, 1.0) };
@@ -1418,6 +1447,7 @@ fn leave_upper(sec: &Section, b: &mut Built, w: usize) -> usize {
     let (mut a, mut z) = (label + 1e-9, 1.0 - 1e-9);
     let (run_a, ra) = eval(a);
     let (run_z, rz) = eval(z);
+    let mut early_side = None;
     let (run, res, p0) = if ra > 0.0 {
         (run_a, ra, a)
     } else if rz <= 0.0 {
@@ -1439,11 +1469,21 @@ fn leave_upper(sec: &Section, b: &mut Built, w: usize) -> usize {
                 break;
             }
         }
+        trace!("leave_upper_shot: bracket [{a}, {z}] early {:?} best {:?} at {} res {}", early.as_ref().map(|e| (e.0.event, e.0.ev_s, e.0.ev_psi, e.1)), best.0.event, best.0.ev_s, best.1);
         match early {
             Some(e) if best.1.abs() > 1e-3 && e.1.abs() <= 1e-3 && matches!(e.0.event, Event::Upper { .. }) => e,
-            _ => best,
+            e => {
+                early_side = e;
+                best
+            }
         }
     };
+    ((run, res, p0), early_side)
+}
+
+/// Writes the link of [`leave_upper_shot`] from offset w on.
+fn leave_upper_write(sec: &Section, b: &mut Built, w: usize, run: LinkRun, res: f64, p0: f64) -> usize {
+    b.k[w] = sec.path.k_hi[w];
     b.links += 1;
     if res.abs() > 1e-3 {
         note(b, SectionStatus::Approximate { at_s_m: sec.s(w), residual: res });
@@ -2002,6 +2042,32 @@ pub(crate) mod urban {
         let entry = (1..part.len()).find(|&i| p.regime[i - 1] == Regime::FullRegen && p.regime[i] == Regime::PartialRegen).expect("full regen → partial regen");
         assert!(p.psi[entry] - p.psi[entry - 1] > 0.02, "ψ {} → {} at {}", p.psi[entry - 1], p.psi[entry], part.s_m[entry]);
         assert!((p.k_j[entry] - force.kinetic_energy(part.v_hi_mps[entry])).abs() < 1.0, "on K_u at the entry");
+    }
+
+    /// Section 0 of the (4 km/h, 1) corridor with regeneration at v_s = 35 km/h: after a
+    /// partial-regeneration arc of K_u (23 km/h, 2 % down) the bound needs traction from
+    /// 1470 m and drops into the stop at 1489 m. The DP leaves K_u there, coasts 7 m and brakes
+    /// at the 100 kW limit into the stop. The extremal: ψ jumps up from γ_r only slightly at
+    /// the exit (4.32, h_K = −1), the coast falls into full regeneration and stays below K_u
+    /// into the last interval before the stop, where K(end) = 0 is fixed and ψ(end) free.
+    /// Before, the path carried ψ = 1 along K_u and the coast met the friction drop with
+    /// ψ = 0.99 (approximate, PMP +2.94 % net energy, +139.1 kJ in cost above the DP).
+    #[test]
+    fn regen_leaves_the_upper_bound_into_full_regeneration_before_a_stop() {
+        use crate::energy_dp::{self, EnergyDpSettings};
+        use crate::pmp::{self, Beta, PmpSettings, Regime, SectionStatus};
+        let (c, force) = urban_corridor(4.0, 1.0);
+        let part = slice(&c, 0, 0);
+        let beta = Beta::Constant(force.beta_for_speed(35.0 / 3.6));
+        let p = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), true)).unwrap();
+        assert_eq!(p.sections[0].status, SectionStatus::Solved);
+        let from = part.s_m.iter().position(|&s| s >= 1480.0).unwrap();
+        let to = part.s_m.iter().position(|&s| s >= 1496.0).unwrap();
+        assert!((from..to).all(|i| p.regime[i] == Regime::FullRegen), "full regeneration into the stop: {:?}", &p.regime[from..to]);
+        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, true)).unwrap();
+        let de = (p.totals.energy_net_j - d.totals.energy_net_j) / d.totals.energy_net_j;
+        let dt = (p.totals.trip_time_s - d.totals.trip_time_s) / d.totals.trip_time_s;
+        assert!(de.abs() < 5e-3 && dt.abs() < 2e-3, "PMP vs DP: energy {de:+e}, time {dt:+e}");
     }
 
     /// Known failure (issue 5): the target of the issue with regeneration on the same sections.
