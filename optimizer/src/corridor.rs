@@ -114,6 +114,16 @@ impl Corridor {
         }
     }
 
+    /// The points of sections `first..=last` with the stop the first one leaves from (that point
+    /// renumbered to `first`): a stop-to-stop stretch to solve on its own.
+    pub fn sections(&self, first: u32, last: u32) -> Corridor {
+        let starts_first = |i: usize| i + 1 < self.len() && self.section[i + 1] == first && self.section[i] + 1 == first;
+        let idx: Vec<usize> = (0..self.len()).filter(|&i| (first..=last).contains(&self.section[i]) || starts_first(i)).collect();
+        let mut s = self.select(&idx);
+        s.section.iter_mut().for_each(|k| *k = (*k).max(first));
+        s
+    }
+
     /// Lower bound in kinetic energy K_l = m v_lo² / 2 (eq. 3.1, 4.19), J.
     pub fn k_lo_j(&self, mass_kg: f64) -> Vec<f64> {
         self.v_lo_mps.iter().map(|v| 0.5 * mass_kg * v * v).collect()

@@ -1892,14 +1892,6 @@ pub(crate) mod urban {
         (c, force)
     }
 
-    /// Points of sections `first..=last` with the stop the first one leaves from.
-    pub(crate) fn slice(c: &Corridor, first: u32, last: u32) -> Corridor {
-        let idx: Vec<usize> = (0..c.len()).filter(|&i| c.section[i] >= first && c.section[i] <= last || (i + 1 < c.len() && c.section[i + 1] == first && c.section[i] + 1 == first)).collect();
-        let mut s = c.select(&idx);
-        s.section.iter_mut().for_each(|k| *k = (*k).max(first));
-        s
-    }
-
     /// Real Urban Delivery sections 10–13 of the (4 km/h, 1) corridor at v_s = 35 km/h: a climb
     /// from a stop, a rise of the bounds on a downhill (full power would overshoot the path), a
     /// coast touching K_u at a corner and a 24 m crawl section that must not reach K_u. PMP and
@@ -1910,7 +1902,7 @@ pub(crate) mod urban {
         use crate::energy_dp::{self, EnergyDpSettings};
         use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
         let (c, force) = urban_corridor(4.0, 1.0);
-        let part = slice(&c, 10, 13);
+        let part = c.sections(10, 13);
         let beta = Beta::Constant(force.beta_for_speed(35.0 / 3.6));
         let p = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), false)).unwrap();
         let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, false)).unwrap();
@@ -1923,7 +1915,7 @@ pub(crate) mod urban {
         // necessary conditions hold along it: ψ = 1 on partial power, jumps only on a bound with
         // the sign of 4.32
         assert_eq!(p.sections[0].status, SectionStatus::Solved, "{:?}", p.sections[0]);
-        let ten = slice(&part, 10, 10);
+        let ten = part.sections(10, 10);
         let p10 = pmp::solve(&ten, &force, &PmpSettings::new(Beta::Constant(force.beta_for_speed(35.0 / 3.6)), false)).unwrap();
         crate::pmp::tests::check_necessary_conditions(&ten, &force, &p10, false);
         let de = (p.totals.energy_net_j - d.totals.energy_net_j) / d.totals.energy_net_j;
@@ -1942,7 +1934,7 @@ pub(crate) mod urban {
         use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
         let (c, force) = urban_corridor(4.0, 1.0);
         for sec in [2, 4, 6, 7] {
-            let part = slice(&c, sec, sec);
+            let part = c.sections(sec, sec);
             let p = pmp::solve(&part, &force, &PmpSettings::new(Beta::Constant(force.beta_for_speed(40.0 / 3.6)), false)).unwrap();
             assert_eq!(p.sections[0].status, SectionStatus::Solved, "section {sec}");
             crate::pmp::tests::check_necessary_conditions(&part, &force, &p, false);
@@ -1959,7 +1951,7 @@ pub(crate) mod urban {
         use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
         let (c, force) = urban_corridor(4.0, 1.0);
         for sec in [3, 5, 8] {
-            let part = slice(&c, sec, sec);
+            let part = c.sections(sec, sec);
             let p = pmp::solve(&part, &force, &PmpSettings::new(Beta::Constant(force.beta_for_speed(40.0 / 3.6)), false)).unwrap();
             assert_eq!(p.sections[0].status, SectionStatus::Solved, "section {sec}");
             crate::pmp::tests::check_necessary_conditions(&part, &force, &p, false);
@@ -1981,7 +1973,7 @@ pub(crate) mod urban {
         let mut failed = Vec::new();
         for vs in [35.0, 40.0] {
             for sec in 0..26u32 {
-                let part = slice(&c, sec, sec);
+                let part = c.sections(sec, sec);
                 let p = pmp::solve(&part, &force, &PmpSettings::new(Beta::Constant(force.beta_for_speed(vs / 3.6)), false)).unwrap();
                 if p.sections[0].status == SectionStatus::Solved {
                     let r = std::panic::catch_unwind(|| crate::pmp::tests::check_necessary_conditions(&part, &force, &p, false));
@@ -2003,7 +1995,7 @@ pub(crate) mod urban {
         use crate::energy_dp::{self, EnergyDpSettings};
         use crate::pmp::{self, Beta, PmpSettings};
         let (c, force) = urban_corridor(4.0, 1.0);
-        let part = slice(&c, 4, 7);
+        let part = c.sections(4, 7);
         let beta = Beta::Constant(force.beta_for_speed(35.0 / 3.6));
         let with = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), true)).unwrap();
         let without = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), false)).unwrap();
@@ -2027,7 +2019,7 @@ pub(crate) mod urban {
     fn regen_link_enters_the_upper_bound_at_the_corner_below_a_drop() {
         use crate::pmp::{self, Beta, PmpSettings, Regime, SectionStatus};
         let (c, force) = urban_corridor(4.0, 1.0);
-        let part = slice(&c, 7, 7);
+        let part = c.sections(7, 7);
         let p = pmp::solve(&part, &force, &PmpSettings::new(Beta::Constant(force.beta_for_speed(35.0 / 3.6)), true)).unwrap();
         // what is still wrong is reported: the partial-regeneration arc of K_u ends in the
         // friction drop before the stop with a negative jump of ψ on the bound (4.32 excludes
@@ -2057,7 +2049,7 @@ pub(crate) mod urban {
         use crate::energy_dp::{self, EnergyDpSettings};
         use crate::pmp::{self, Beta, PmpSettings, Regime, SectionStatus};
         let (c, force) = urban_corridor(4.0, 1.0);
-        let part = slice(&c, 0, 0);
+        let part = c.sections(0, 0);
         let beta = Beta::Constant(force.beta_for_speed(35.0 / 3.6));
         let p = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), true)).unwrap();
         assert_eq!(p.sections[0].status, SectionStatus::Solved);
@@ -2082,7 +2074,7 @@ pub(crate) mod urban {
         use crate::energy_dp::{self, EnergyDpSettings};
         use crate::pmp::{self, Beta, PmpSettings};
         let (c, force) = urban_corridor(4.0, 1.0);
-        let part = slice(&c, 4, 7);
+        let part = c.sections(4, 7);
         let beta = Beta::Constant(force.beta_for_speed(35.0 / 3.6));
         let p = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), true)).unwrap();
         let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, true)).unwrap();
@@ -2106,7 +2098,7 @@ pub(crate) mod urban {
         let regen = std::env::var("REGEN").is_ok();
         let (c, force) = urban_corridor(dv, ns);
         let c = match (std::env::var("FIRST").ok().and_then(|x| x.parse().ok()), std::env::var("LAST").ok().and_then(|x| x.parse().ok())) {
-            (Some(a), Some(b)) => slice(&c, a, b),
+            (Some(a), Some(b)) => c.sections(a, b),
             _ => c,
         };
         let beta = if std::env::var("BENCH").is_ok() { Beta::from_reference(&c, &force) } else { Beta::Constant(force.beta_for_speed(vs / 3.6)) };

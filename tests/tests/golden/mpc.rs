@@ -23,16 +23,7 @@ fn stretch(c: &Corridor, len_m: f64) -> Corridor {
     while end + 1 < c.len() && c.v_hi_mps[end] > 0.0 {
         end += 1;
     }
-    let cut = |v: &Vec<f64>| v[..=end].to_vec();
-    Corridor {
-        s_m: cut(&c.s_m),
-        v_ref_mps: cut(&c.v_ref_mps),
-        v_lo_mps: cut(&c.v_lo_mps),
-        v_hi_mps: cut(&c.v_hi_mps),
-        grade: cut(&c.grade),
-        alt_m: cut(&c.alt_m),
-        section: c.section[..=end].to_vec(),
-    }
+    c.select(&(0..=end).collect::<Vec<usize>>())
 }
 
 fn check(c: &Corridor, regen: bool, plant_mass: f64, plant_cr: f64) {

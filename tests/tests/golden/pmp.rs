@@ -19,14 +19,6 @@ fn urban_corridor(dv: f64, ns: f64) -> (Corridor, ForceModel) {
     (c, force)
 }
 
-/// The points of sections `first..=last` (with the stop each one leaves from).
-fn slice(c: &Corridor, first: u32, last: u32) -> Corridor {
-    let idx: Vec<usize> = (0..c.len()).filter(|&i| c.section[i] >= first && c.section[i] <= last || (i + 1 < c.len() && c.section[i + 1] == first && c.section[i] + 1 == first)).collect();
-    let mut s = c.select(&idx);
-    s.section.iter_mut().for_each(|k| *k = (*k).max(first));
-    s
-}
-
 fn agree(c: &Corridor, force: &ForceModel, beta: Beta, regen: bool) -> (f64, f64, String) {
     let p = pmp::solve(c, force, &PmpSettings::new(beta.clone(), regen)).unwrap();
     let d = energy_dp::solve(c, force, &EnergyDpSettings::new(beta, regen)).unwrap();
@@ -42,7 +34,7 @@ fn agree(c: &Corridor, force: &ForceModel, beta: Beta, regen: bool) -> (f64, f64
 fn pmp_matches_the_direct_reference_on_urban_delivery_sections() {
     let (c, force) = urban_corridor(4.0, 1.0);
     // sections 1–3: short urban sections with climbs and descents
-    let part = slice(&c, 1, 3);
+    let part = c.sections(1, 3);
     for v_kmh in [35.0, 45.0] {
         let beta = Beta::Constant(force.beta_for_speed(v_kmh / 3.6));
         let (de, dt, what) = agree(&part, &force, beta, false);
@@ -54,7 +46,7 @@ fn pmp_matches_the_direct_reference_on_urban_delivery_sections() {
 #[test]
 fn benchmark_beta_per_subsection_matches_the_direct_reference() {
     let (c, force) = urban_corridor(1.0, 0.5);
-    let part = slice(&c, 1, 3);
+    let part = c.sections(1, 3);
     let beta = Beta::from_reference(&part, &force);
     let (de, dt, what) = agree(&part, &force, beta, false);
     assert!(de.abs() < 0.005 && dt.abs() < 0.002, "{:.3} % / {:.3} %: {what}", 100.0 * de, 100.0 * dt);
