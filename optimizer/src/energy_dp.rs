@@ -233,8 +233,8 @@ mod tests {
     }
 
     fn assert_agree(p: &PmpSolution, d: &PmpSolution, what: &str) {
-        let de = (p.totals.energy_net_j - d.totals.energy_net_j).abs() / d.totals.energy_net_j;
-        let dt = (p.totals.trip_time_s - d.totals.trip_time_s).abs() / d.totals.trip_time_s;
+        let (de, dt) = p.rel_diff(d);
+        let (de, dt) = (de.abs(), dt.abs());
         // PMP is the continuous optimum sampled on the grid: its cost cannot beat the DP's
         // optimum on that grid by more than the speed quantisation of the DP
         assert!(p.totals.cost_j >= d.totals.cost_j * (1.0 - 5e-4), "{what}: PMP cost {} below DP {}", p.totals.cost_j, d.totals.cost_j);

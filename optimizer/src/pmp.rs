@@ -420,6 +420,15 @@ pub struct PmpSolution {
     pub solve_time_s: f64,
 }
 
+impl PmpSolution {
+    /// Relative differences against a reference solution of the same problem (the direct
+    /// reference of `energy_dp`): (net energy, trip time), each (self − reference) / reference.
+    pub fn rel_diff(&self, reference: &PmpSolution) -> (f64, f64) {
+        let (a, b) = (&self.totals, &reference.totals);
+        ((a.energy_net_j - b.energy_net_j) / b.energy_net_j, (a.trip_time_s - b.trip_time_s) / b.trip_time_s)
+    }
+}
+
 /// Stabilisation energy K_s of (4.25): β √(m/(2K)³) = ρ A_f c_d / m, J.
 pub fn stabilisation_energy(force: &ForceModel, beta: f64) -> f64 {
     let ca = force.air_coeff();
@@ -1918,8 +1927,7 @@ pub(crate) mod urban {
         let ten = part.sections(10, 10);
         let p10 = pmp::solve(&ten, &force, &PmpSettings::new(Beta::Constant(force.beta_for_speed(35.0 / 3.6)), false)).unwrap();
         crate::pmp::tests::check_necessary_conditions(&ten, &force, &p10, false);
-        let de = (p.totals.energy_net_j - d.totals.energy_net_j) / d.totals.energy_net_j;
-        let dt = (p.totals.trip_time_s - d.totals.trip_time_s) / d.totals.trip_time_s;
+        let (de, dt) = p.rel_diff(&d);
         assert!(de.abs() < 0.005, "energy {:+.3} %", 100.0 * de);
         assert!(dt.abs() < 0.002, "trip time {:+.3} %", 100.0 * dt);
     }
@@ -2057,8 +2065,7 @@ pub(crate) mod urban {
         let to = part.s_m.iter().position(|&s| s >= 1496.0).unwrap();
         assert!((from..to).all(|i| p.regime[i] == Regime::FullRegen), "full regeneration into the stop: {:?}", &p.regime[from..to]);
         let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, true)).unwrap();
-        let de = (p.totals.energy_net_j - d.totals.energy_net_j) / d.totals.energy_net_j;
-        let dt = (p.totals.trip_time_s - d.totals.trip_time_s) / d.totals.trip_time_s;
+        let (de, dt) = p.rel_diff(&d);
         assert!(de.abs() < 5e-3 && dt.abs() < 2e-3, "PMP vs DP: energy {de:+e}, time {dt:+e}");
     }
 
@@ -2078,8 +2085,7 @@ pub(crate) mod urban {
         let beta = Beta::Constant(force.beta_for_speed(35.0 / 3.6));
         let p = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), true)).unwrap();
         let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, true)).unwrap();
-        let de = (p.totals.energy_net_j - d.totals.energy_net_j) / d.totals.energy_net_j;
-        let dt = (p.totals.trip_time_s - d.totals.trip_time_s) / d.totals.trip_time_s;
+        let (de, dt) = p.rel_diff(&d);
         assert!(de.abs() < 0.005, "energy {:+.3} % ({} vs {} J)", 100.0 * de, p.totals.energy_net_j, d.totals.energy_net_j);
         assert!(dt.abs() < 0.002, "trip time {:+.3} %", 100.0 * dt);
     }
@@ -2143,8 +2149,8 @@ pub(crate) mod urban {
                 println!("excess at {} : {} > {} ({:?}) v {} -> {}", c.s_m[i], p.f_t_n[i], force.max_tractive_force(kbar), p.regime[i], p.v_mps[i], p.v_mps[i + 1]);
             }
         }
-        let de = 100.0 * (p.totals.energy_net_j - d.totals.energy_net_j) / d.totals.energy_net_j;
-        let dt = 100.0 * (p.totals.trip_time_s - d.totals.trip_time_s) / d.totals.trip_time_s;
+        let (de, dt) = p.rel_diff(&d);
+        let (de, dt) = (100.0 * de, 100.0 * dt);
         println!("TOTAL {:?} E {:.4} vs {:.4} MJ dE {de:+.3} % T {:.1} vs {:.1} dT {dt:+.3} % times {tp:.2} s / {td:.2} s", p.status, p.totals.energy_net_j / 1e6, d.totals.energy_net_j / 1e6, p.totals.trip_time_s, d.totals.trip_time_s);
         if let Ok(dump) = std::env::var("DUMP") {
             let mut out = String::from("s,vlo,vhi,vref,grade,sec,kp,kd,psi,regp,regd\n");

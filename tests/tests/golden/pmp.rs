@@ -22,8 +22,7 @@ fn urban_corridor(dv: f64, ns: f64) -> (Corridor, ForceModel) {
 fn agree(c: &Corridor, force: &ForceModel, beta: Beta, regen: bool) -> (f64, f64, String) {
     let p = pmp::solve(c, force, &PmpSettings::new(beta.clone(), regen)).unwrap();
     let d = energy_dp::solve(c, force, &EnergyDpSettings::new(beta, regen)).unwrap();
-    let de = (p.totals.energy_net_j - d.totals.energy_net_j) / d.totals.energy_net_j;
-    let dt = (p.totals.trip_time_s - d.totals.trip_time_s) / d.totals.trip_time_s;
+    let (de, dt) = p.rel_diff(&d);
     (de, dt, format!("{:?} pmp {:?} dp {:?}", p.status, p.totals, d.totals))
 }
 
@@ -69,8 +68,7 @@ fn whole_cycle() {
             let beta = if bench { Beta::from_reference(&c, &force) } else { Beta::Constant(force.beta_for_speed(40.0 / 3.6)) };
             let p = pmp::solve(&c, &force, &PmpSettings::new(beta.clone(), regen)).unwrap();
             let d = energy_dp::solve(&c, &force, &EnergyDpSettings::new(beta, regen)).unwrap();
-            let de = (p.totals.energy_net_j - d.totals.energy_net_j) / d.totals.energy_net_j;
-            let dt = (p.totals.trip_time_s - d.totals.trip_time_s) / d.totals.trip_time_s;
+            let (de, dt) = p.rel_diff(&d);
             let approx = p.sections.iter().filter(|s| s.status != pmp::SectionStatus::Solved).count();
             println!(
                 "| ({dv}, {ns}) {} | {} | {:.4} MJ | {:.4} MJ | {:+.3} % | {:.1} s | {:.1} s | {:+.3} % | {:.2} s | {:.2} s | {}/{} |",
