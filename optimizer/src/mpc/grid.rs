@@ -89,8 +89,7 @@ impl CorridorLookup {
         let sq = |y: &[f64]| {
             let i = self.cell(s);
             let (s0, s1) = (self.corridor.s_m[i], self.corridor.s_m[i + 1]);
-            let w = ((s - s0) / (s1 - s0)).clamp(0.0, 1.0);
-            (y[i] * y[i] + w * (y[i + 1] * y[i + 1] - y[i] * y[i])).max(0.0).sqrt()
+            lerp_in_k(y[i], y[i + 1], ((s - s0) / (s1 - s0)).clamp(0.0, 1.0))
         };
         (sq(&self.corridor.v_lo_mps), sq(&self.corridor.v_hi_mps))
     }
@@ -127,6 +126,12 @@ impl CorridorLookup {
     }
 }
 
+/// The speed a fraction `w` of the way from speed `a` to `b` when the kinetic energy (v²) changes
+/// linearly, as it does under a constant force over distance, m/s.
+fn lerp_in_k(a: f64, b: f64, w: f64) -> f64 {
+    (a * a + w * (b * b - a * a)).max(0.0).sqrt()
+}
+
 /// Largest gap between a bound and its chord inside a step that the grid accepts, m/s
 /// (0.5 km/h).
 pub const BEND_TOL_MPS: f64 = 0.5 / 3.6;
@@ -153,8 +158,7 @@ fn refine_at_bends(lookup: &CorridorLookup, s_m: &mut Vec<f64>) {
             let mut q = p;
             while q < c.s_m.len() && c.s_m[q] < s1 {
                 let x = (c.s_m[q] - s0) / (s1 - s0);
-                let chord = |a: f64, b: f64| (a * a + x * (b * b - a * a)).max(0.0).sqrt();
-                let gap = (chord(hi0, hi1) - c.v_hi_mps[q]).max(c.v_lo_mps[q] - chord(lo0, lo1));
+                let gap = (lerp_in_k(hi0, hi1, x) - c.v_hi_mps[q]).max(c.v_lo_mps[q] - lerp_in_k(lo0, lo1, x));
                 if gap > worst.0 && c.s_m[q] - s0 >= 0.5 && s1 - c.s_m[q] >= 0.5 {
                     worst = (gap, Some(c.s_m[q]));
                 }
@@ -346,9 +350,8 @@ mod tests {
             for q in 0..c.s_m.len() {
                 if c.s_m[q] > s0 && c.s_m[q] < s1 {
                     let x = (c.s_m[q] - s0) / (s1 - s0);
-                    let chord = |a: f64, b: f64| (a * a + x * (b * b - a * a)).sqrt();
-                    assert!(chord(g.v_hi_mps[j], g.v_hi_mps[j + 1]) - c.v_hi_mps[q] <= BEND_TOL_MPS + 1e-9);
-                    assert!(c.v_lo_mps[q] - chord(g.v_lo_mps[j], g.v_lo_mps[j + 1]) <= BEND_TOL_MPS + 1e-9);
+                    assert!(lerp_in_k(g.v_hi_mps[j], g.v_hi_mps[j + 1], x) - c.v_hi_mps[q] <= BEND_TOL_MPS + 1e-9);
+                    assert!(c.v_lo_mps[q] - lerp_in_k(g.v_lo_mps[j], g.v_lo_mps[j + 1], x) <= BEND_TOL_MPS + 1e-9);
                 }
             }
         }
