@@ -1066,7 +1066,7 @@ impl<'a> DpSolver<'a> {
                 i = end.n + 1;
                 v = ve;
             }
-            let top = self.stages[i].top(dv).max(self.stages[i].v0);
+            let top = self.stages[i].top(dv);
             let at_top = v >= top - V_TOL;
             v = v.min(top);
             out.push((i, v));
