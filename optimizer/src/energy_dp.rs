@@ -103,8 +103,38 @@ fn solve_section(c: &Corridor, i0: usize, i1: usize, force: &ForceModel, st: &En
     let gamma = if st.regen { force.gamma_r } else { 0.0 };
     // speed nodes per point: both bounds exactly (a full-power lower bound or a braking upper
     // bound is then followed without quantisation) and the multiples of dv between them
+    //
+    // the lowest node is the lowest speed from which full power still keeps the truck at or
+    // above v_lo further on (backward over the climbs it cannot take at v_lo without a run-up):
+    // with v_lo itself as the lowest node, states between an infeasible node and a feasible one
+    // interpolate to an infinite value, and the feasible set erodes by one node per point along
+    // such a climb (Urban Delivery's benchmark corridor was reported infeasible at 24913 m)
+    let npts = i1 - i0 + 1;
+    // (with the tolerance on F_t,max that transitions get, so the nodes on v_min link up)
+    let full = |k: f64| force.max_tractive_force(k) * (1.0 + pmp::LOWER_TOL);
+    let mut v_min = vec![0.0; npts];
+    v_min[npts - 1] = c.v_lo_mps[i1];
+    for w in (0..npts - 1).rev() {
+        let i = i0 + w;
+        let (h, g) = (c.s_m[i + 1] - c.s_m[i], c.grade[i]);
+        let need = force.kinetic_energy(v_min[w + 1]);
+        let (klo, khi) = (force.kinetic_energy(c.v_lo_mps[i]), force.kinetic_energy(c.v_hi_mps[i].max(c.v_lo_mps[i])));
+        let reaches = |ka: f64| step_k(force, ka, h, g, full) >= need;
+        v_min[w] = if reaches(klo) {
+            c.v_lo_mps[i]
+        } else if !reaches(khi) {
+            c.v_hi_mps[i].max(c.v_lo_mps[i])
+        } else {
+            let (mut a, mut b) = (klo, khi);
+            for _ in 0..60 {
+                let m = 0.5 * (a + b);
+                if reaches(m) { b = m } else { a = m }
+            }
+            force.speed(b)
+        };
+    }
     let nodes = |i: usize| -> Vec<f64> {
-        let (lo, hi) = (c.v_lo_mps[i], c.v_hi_mps[i].max(c.v_lo_mps[i]));
+        let (lo, hi) = (v_min[i - i0], c.v_hi_mps[i].max(c.v_lo_mps[i]));
         let mut v = vec![lo];
         let mut j = (lo / dv).floor() as i64 + 1;
         while (j as f64) * dv < hi - 1e-9 {
@@ -116,7 +146,6 @@ fn solve_section(c: &Corridor, i0: usize, i1: usize, force: &ForceModel, st: &En
         }
         v
     };
-    let npts = i1 - i0 + 1;
     let speeds: Vec<Vec<f64>> = (i0..=i1).map(nodes).collect();
     // value function J_w(v) on the nodes, backward; J_last = 0
     let mut value: Vec<Vec<f64>> = vec![Vec::new(); npts];
@@ -249,6 +278,30 @@ mod tests {
         let (p, d) = compare(&c, Beta::Constant(f.beta_for_speed(14.0)), false);
         assert_eq!(p.status, Status::Solved);
         assert_agree(&p, &d, "flat");
+    }
+
+    /// A 5 % climb of 100 m that full power cannot take at v_lo = 19 m/s (13.2 kN available
+    /// against 15.9 kN needed) but can after a run-up from v_hi = 21 m/s. The DP's lowest node
+    /// per point is the lowest speed from which full power stays above v_lo; with v_lo itself as
+    /// the lowest node its feasible set eroded by one node per point up the climb and the
+    /// section was reported infeasible (as Urban Delivery's benchmark corridor at 24913 m). The
+    /// PMP takes the run-up by linking a full-power arc ahead of the climb, and both agree.
+    #[test]
+    fn dp_and_pmp_take_a_run_up_where_full_power_cannot_hold_v_lo() {
+        let f = ForceModel::default();
+        let c = corridor(2400.0, 2.0, 20.0, 1.0, 0.6, 0.3, |s| if (1400.0..1500.0).contains(&s) { 0.05 } else { 0.0 });
+        let (p, d) = compare(&c, Beta::Constant(f.beta_for_speed(20.0)), false);
+        assert_eq!(d.status, Status::Solved, "{:?}", d.sections);
+        // within the tolerance on F_t,max that the DP's transitions get (pmp::LOWER_TOL)
+        let tol = pmp::LOWER_TOL * f.f_t_max_n;
+        assert!(p.totals.max_traction_excess_n < tol && d.totals.max_traction_excess_n < tol, "traction excess PMP {} / DP {} N", p.totals.max_traction_excess_n, d.totals.max_traction_excess_n);
+        for sol in [&p, &d] {
+            assert!((0..c.len()).all(|i| sol.k_j[i] >= f.kinetic_energy(c.v_lo_mps[i]) * (1.0 - 1e-6) - 1.0), "below v_lo");
+        }
+        // the run-up: faster than v_lo + 0.5 m/s at the foot of the climb
+        let foot = c.s_m.iter().position(|&s| s >= 1400.0).unwrap();
+        assert!(d.v_mps[foot] > 19.5 && p.v_mps[foot] > 19.5, "DP {} / PMP {} m/s at the foot", d.v_mps[foot], p.v_mps[foot]);
+        assert_agree(&p, &d, "run-up");
     }
 
     /// ~55 s in debug (fine DP grid, two modes); run with

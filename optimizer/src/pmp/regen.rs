@@ -1,0 +1,380 @@
+//! Stop approaches with regenerative braking: friction on the lower bound (extends 4.3.4–4.3.5).
+//!
+//! With F_br at its limit F_br,max(K) = −P_br,max √(m/2K) (4.10), the term (γ_r − ψ) ∂F_br/∂K of
+//! (4.22) does not vanish, and the thesis's analysis of partial braking (ψ = 0, 4.30–4.31) leaves
+//! it out. On an arc of partial braking with regeneration at its limit, ψ = 0 and ψ' = 0 give
+//!
+//! µ_l − µ_u = γ_r ∂F_br,max/∂K − β √(m/(2K)³) = √m (2K)^(−3/2) (γ_r P_br,max − β),
+//!
+//! so where γ_r P_br,max > β (every urban speed: β = ρA_f c_d v_s³ is 6 kW at 35 km/h against
+//! 70 kW), friction braking can only occur **on the lower bound** (µ_l > 0), not on the upper one
+//! as (4.31a) says without the term: slower means a higher regeneration limit P/v, so the friction
+//! share is least at K_l. Off the bounds no friction arc exists at all (ψ' > 0 at ψ = 0).
+//!
+//! The extremals into a stop therefore follow the *regeneration envelope* B(s), integrated
+//! backward from K = 0 at the stop with full regeneration (0 < ψ < γ_r) and kept inside the
+//! corridor: B = min(K_u, max(K_l, regen⁻¹(B(s + ds)))). Where B lies on K_l the bound falls
+//! faster than regeneration can brake (friction, ψ = 0, regen at its limit); where it lies on
+//! K_u the bound falls slower (partial regeneration, ψ = γ_r, 4.29a). A trajectory above B
+//! would need friction off K_l later, so the optimum stays at or below it, and it reaches B
+//! from a coast (ψ crossing γ_r) that leaves an anchor or a bound at its exit point. That exit
+//! point is found by linking: every point of the section's trajectory is tried as the start of
+//! a coast (kept below K_u) that ends where it meets the trajectory again, and the cheapest
+//! such link (4.12) is taken, repeatedly, until none lowers the cost. The DP of
+//! [`crate::energy_dp`] finds the same structure on Urban Delivery: full regeneration down to
+//! K_l where v_lo steepens, friction along K_l, full regeneration again into the stop.
+
+use super::{Built, Regime, Section, SectionStatus, interval, note};
+
+/// Whether friction belongs on K_l along the whole section: γ_r P_br,max > β everywhere.
+pub(super) fn friction_on_lower(sec: &Section) -> bool {
+    let lim = sec.force.gamma_r * sec.force.p_rb_max_w;
+    (0..sec.n()).all(|w| sec.beta.at(sec.i0 + w) < lim)
+}
+
+/// Integrates dK/ds = u(K) + F_env(K) over section interval w (RK4, steps ≤ h_max): forward from
+/// K(s_w) = k0, or backward from K(s_{w+1}) = k0.
+fn integrate(sec: &Section, w: usize, k0: f64, backward: bool, u: impl Fn(f64) -> f64) -> f64 {
+    let len = sec.s(w + 1) - sec.s(w);
+    let nsub = (len / sec.h_max).ceil().max(1.0) as usize;
+    let h = if backward { -len } else { len } / nsub as f64;
+    let g = sec.c.grade[sec.i0 + w];
+    let f = |k: f64| {
+        let kk = k.max(1.0);
+        u(kk) + sec.force.environment_force(kk, g)
+    };
+    let mut k = k0;
+    for _ in 0..nsub {
+        let a1 = f(k);
+        let a2 = f(k + 0.5 * h * a1);
+        let a3 = f(k + 0.5 * h * a2);
+        let a4 = f(k + h * a3);
+        k = (k + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)).max(0.0);
+    }
+    k
+}
+
+/// The regeneration envelope B on the section's points (module docs).
+pub(super) fn envelope(sec: &Section) -> Vec<f64> {
+    let n = sec.n();
+    let mut b = vec![0.0; n];
+    b[n - 1] = sec.path.k_hi[n - 1];
+    for w in (0..n - 1).rev() {
+        let back = integrate(sec, w, b[w + 1], true, |k| -sec.force.max_regen_force(k));
+        b[w] = back.max(sec.path.k_lo[w]).min(sec.path.k_hi[w]);
+    }
+    b
+}
+
+/// Replaces a regenerative section's trajectory by the envelope-limited one when that is
+/// cheaper (module docs). Returns whether it changed anything.
+pub(super) fn improve(sec: &Section, b: &mut Built) -> bool {
+    let n = sec.n();
+    if n < 3 {
+        return false;
+    }
+    // (4.12) per interval, with traction beyond F_t,max(K̄) (a K that full power cannot reach,
+    // left by the builder on climbs it does not take with a run-up) priced far above any saving
+    let cost = |w: usize, ka: f64, kb: f64| {
+        let x = interval(sec.c, sec.i0 + w, sec.i0 + w + 1, ka, kb, sec.force, sec.beta, sec.regen);
+        let excess = (x.ft - sec.force.max_tractive_force(x.kbar) - EXCESS_TOL_N).max(0.0);
+        x.cost + EXCESS_PENALTY * excess * (sec.s(w + 1) - sec.s(w))
+    };
+    let total = |k: &[f64]| (0..n - 1).map(|w| cost(w, k[w], k[w + 1])).sum::<f64>();
+    let c0 = total(&b.k);
+    let mut t = b.k.clone();
+    if sec.regen && friction_on_lower(sec) {
+        for (x, e) in t.iter_mut().zip(envelope(sec)) {
+            *x = x.min(e);
+        }
+    }
+    local_links(sec, &mut t, &cost);
+    // a link that gains less than MIN_GAIN of the section's cost is within the grid's
+    // resolution of the builder's extremal, which is kept with its closed ψ
+    let c1 = total(&t);
+    if c1 >= c0 - MIN_GAIN * c0.abs().max(1.0) {
+        return false;
+    }
+    let changed: Vec<usize> = (0..n).filter(|&w| (t[w] - b.k[w]).abs() > 1e-9 * sec.path.k_hi[w].max(1.0)).collect();
+    b.k = t;
+    b.links += 1;
+    if let (Some(&lo), Some(&hi)) = (changed.first(), changed.last()) {
+        relabel(sec, b, lo.saturating_sub(1), hi);
+        // the builder's status stands for what it built before the first change; after it, the
+        // links' ψ decides
+        if let SectionStatus::Approximate { at_s_m, .. } | SectionStatus::Infeasible { at_s_m } = b.status {
+            if at_s_m >= sec.s(lo.saturating_sub(1)) {
+                b.status = SectionStatus::Solved;
+            }
+        }
+        if let Some((res, w)) = reconstruct_psi(sec, b, lo.saturating_sub(1), hi) {
+            note(b, SectionStatus::Approximate { at_s_m: sec.s(w), residual: res });
+        }
+    }
+    true
+}
+
+/// Tolerance on ψ of the reconstruction: bands, switch thresholds and closed ends.
+const PSI_TOL: f64 = 5e-3;
+
+/// dψ/ds of (4.22) off the constraints on interval w at K̄ in the bang regime `r`.
+fn psi_rate(sec: &Section, w: usize, kbar: f64, r: Regime, psi: f64) -> f64 {
+    let gamma = if sec.regen { sec.force.gamma_r } else { 0.0 };
+    let rep = match r {
+        Regime::FullPower => 2.0,
+        Regime::Coasting => 0.5 * (1.0 + gamma),
+        Regime::FullRegen => 0.5 * gamma,
+        _ => -1.0,
+    };
+    let (_, [_, _, _, dft, dfbr, dfbl]) = super::control_for_psi(sec.force, sec.regen, rep, kbar);
+    let i = sec.i0 + w;
+    let beta = 0.5 * (sec.beta.at(i) + sec.beta.at(i + 1));
+    let kk = kbar.max(1.0);
+    (1.0 - psi) * dft + (gamma - psi) * dfbr - psi * dfbl - beta * (sec.force.mass_kg / (8.0 * kk * kk * kk)).sqrt() + psi * sec.force.air_coeff()
+}
+
+/// ψ on the intervals `lo..hi` (and the runs of bang arcs reaching into them) after linking:
+/// on partial arcs the label of the regime (1, γ_r, 0); along a run of bang arcs (full power,
+/// coasting, full regeneration, full braking) the solution of (4.22) from the run's fixed end
+/// — an end that continues a partial arc off the bounds (ψ continuous there), else an
+/// internal switch (ψ at the threshold between the two regimes). Ends on a bound may jump
+/// with the sign of 4.32, ends at a stop are free. Returns the worst violation beyond
+/// [`PSI_TOL`] (band, switch threshold, the other closed end or the sign of a jump) and where.
+fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option<(f64, usize)> {
+    let n = sec.n();
+    let gamma = if sec.regen { sec.force.gamma_r } else { 0.0 };
+    let label = |r: Regime| match r {
+        Regime::PartialPower => Some(1.0),
+        Regime::PartialRegen => Some(gamma),
+        Regime::PartialBraking => Some(0.0),
+        _ => None,
+    };
+    let band = |r: Regime| match r {
+        Regime::FullPower => (1.0, f64::INFINITY),
+        Regime::Coasting => (gamma, 1.0),
+        Regime::FullRegen => (0.0, gamma),
+        _ => (f64::NEG_INFINITY, 0.0),
+    };
+    let near = |a: f64, b: f64| (a - b).abs() <= 2e-3 * b.max(1.0);
+    // +1 on the upper bound (ψ may jump up), −1 on the lower (down), 0 off the bounds
+    let bound = |w: usize| {
+        if near(b.k[w], sec.path.k_hi[w]) {
+            1.0
+        } else if near(b.k[w], sec.path.k_lo[w]) {
+            -1.0
+        } else {
+            0.0
+        }
+    };
+    let mut worst: Option<(f64, usize)> = None;
+    let mut flag = |res: f64, w: usize| {
+        if res.abs() > PSI_TOL && worst.is_none_or(|(r, _)| res.abs() > r.abs()) {
+            worst = Some((res, w));
+        }
+    };
+    let mut x = 0;
+    while x < n - 1 {
+        let r = b.regime[x];
+        if let Some(l) = label(r) {
+            if x >= lo && x <= hi {
+                b.psi[x] = l;
+            }
+            x += 1;
+            continue;
+        }
+        let a = x;
+        let mut e = x;
+        while e < n - 1 && label(b.regime[e]).is_none() {
+            e += 1;
+        }
+        x = e;
+        if e < lo || a > hi {
+            continue;
+        }
+        // ends: Some(required ψ) when closed (continuity off a bound), the jump sign otherwise
+        let left = if a == 0 { None } else { label(b.regime[a - 1]).map(|l| (l, bound(a))) };
+        let right = if e >= n - 1 { None } else { label(b.regime[e]).map(|l| (l, bound(e))) };
+        let mut psi = vec![f64::NAN; e + 1];
+        let kbar = |w: usize| 0.5 * (b.k[w] + b.k[w + 1]);
+        let fwd = |psi: &mut Vec<f64>, from: usize| {
+            for w in from..e {
+                let h = sec.s(w + 1) - sec.s(w);
+                let r = b.regime[w];
+                let k1 = psi_rate(sec, w, kbar(w), r, psi[w]);
+                let k2 = psi_rate(sec, w, kbar(w), r, psi[w] + h * k1);
+                psi[w + 1] = psi[w] + 0.5 * h * (k1 + k2);
+            }
+        };
+        let bwd = |psi: &mut Vec<f64>, from: usize| {
+            for w in (a..from).rev() {
+                let h = sec.s(w + 1) - sec.s(w);
+                let r = b.regime[w];
+                let k1 = psi_rate(sec, w, kbar(w), r, psi[w + 1]);
+                let k2 = psi_rate(sec, w, kbar(w), r, psi[w + 1] - h * k1);
+                psi[w] = psi[w + 1] - 0.5 * h * (k1 + k2);
+            }
+        };
+        let switch = (a + 1..e).find(|&w| b.regime[w] != b.regime[w - 1]);
+        let threshold = |w: usize| {
+            let (l0, h0) = band(b.regime[w - 1]);
+            let (l1, h1) = band(b.regime[w]);
+            if (h1 - l0).abs() < 1e-12 { l0 } else if (h0 - l1).abs() < 1e-12 { h0 } else { f64::NAN }
+        };
+        match (left, right, switch) {
+            (Some((l, 0.0)), _, _) => {
+                psi[a] = l;
+                fwd(&mut psi, a);
+            }
+            (_, Some((l, 0.0)), _) => {
+                psi[e] = l;
+                bwd(&mut psi, e);
+            }
+            (_, _, Some(p)) if threshold(p).is_finite() => {
+                psi[p] = threshold(p);
+                fwd(&mut psi, p);
+                bwd(&mut psi, p);
+            }
+            _ => {
+                let (l0, h0) = band(b.regime[a]);
+                psi[a] = if h0.is_finite() && l0.is_finite() { 0.5 * (l0 + h0) } else if h0.is_finite() { h0 - 0.5 } else { l0 + 0.5 };
+                fwd(&mut psi, a);
+            }
+        }
+        // checks: bands, switches, closed ends, jump signs (4.32)
+        for w in a..e {
+            let (l0, h0) = band(b.regime[w]);
+            flag((psi[w] - h0).max(l0 - psi[w]).max(0.0), w);
+            if w > a && b.regime[w] != b.regime[w - 1] {
+                let th = threshold(w);
+                flag(if th.is_finite() { psi[w] - th } else { 1.0 }, w);
+            }
+        }
+        if let Some((l, side)) = left {
+            let jump = psi[a] - l;
+            flag(if side == 0.0 { jump } else { (-jump * side).max(0.0) }, a);
+        }
+        if let Some((l, side)) = right {
+            let jump = l - psi[e];
+            flag(if side == 0.0 { jump } else { (-jump * side).max(0.0) }, e);
+        }
+        for w in a..e {
+            b.psi[w] = psi[w];
+        }
+    }
+    worst
+}
+
+/// Least relative cost gain for which the linked trajectory replaces the builder's.
+const MIN_GAIN: f64 = 1e-4;
+
+/// Traction excess that counts as the integrator's error, N (the tests' feasibility limit).
+const EXCESS_TOL_N: f64 = 0.5;
+/// Price of traction beyond F_t,max, J per N·m (any feasible trajectory is cheaper).
+const EXCESS_PENALTY: f64 = 1e3;
+
+/// Free arcs a link may use (section 4.3.2): F_t,max, no force, or F_br,max.
+#[derive(Clone, Copy)]
+enum Arc {
+    FullPower,
+    Coast,
+    FullRegen,
+}
+
+/// Longest link tried, m (a braking approach or a run-up; longer arcs that leave the trajectory
+/// rejoin it only where the bounds force them to).
+const MAX_LINK_M: f64 = 800.0;
+
+/// Linking by entry and exit points: from every point of `t`, each free arc is integrated (kept
+/// inside the corridor) until it crosses `t` again; links that lower the cost (4.12) replace `t`
+/// on their stretch, the best first among those that do not overlap, until none is left.
+fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> f64) {
+    let n = sec.n();
+    let lower_tol = |w: usize| sec.path.k_lo[w] * (1.0 - 1e-6) - 1.0;
+    for _round in 0..64 {
+        let mut pre = vec![0.0; n];
+        for w in 0..n - 1 {
+            pre[w + 1] = pre[w] + cost(w, t[w], t[w + 1]);
+        }
+        // (gain, start, samples after the start up to the rejoin point exclusive)
+        let mut found: Vec<(f64, usize, Vec<f64>)> = Vec::new();
+        for we in 0..n - 1 {
+            let mut best: Option<(f64, Vec<f64>)> = None;
+            for arc in [Arc::FullPower, Arc::Coast, Arc::FullRegen] {
+                let u = |k: f64| match arc {
+                    Arc::FullPower => sec.force.max_tractive_force(k),
+                    Arc::Coast => 0.0,
+                    Arc::FullRegen => -sec.force.max_regen_force(k),
+                };
+                let (mut k, mut c, mut w) = (t[we], 0.0, we);
+                let mut path = Vec::new();
+                let mut side = 0.0;
+                let mut closed = false;
+                while w + 1 < n && sec.s(w + 1) - sec.s(we) <= MAX_LINK_M {
+                    let kn = integrate(sec, w, k, false, u).min(sec.path.k_hi[w + 1]);
+                    let d = kn - t[w + 1];
+                    let eps = 1e-9 * sec.path.k_hi[w + 1].max(1.0) + 1e-6;
+                    if side == 0.0 && d.abs() > eps {
+                        side = d.signum();
+                    }
+                    if w + 2 == n || (side != 0.0 && d * side <= 0.0) || (side == 0.0 && w > we) {
+                        // rejoin t at w + 1 (an arc that never left t is no link)
+                        closed = side != 0.0;
+                        c += cost(w, k, t[w + 1]);
+                        break;
+                    }
+                    if kn < lower_tol(w + 1) {
+                        break;
+                    }
+                    c += cost(w, k, kn);
+                    path.push(kn);
+                    k = kn;
+                    w += 1;
+                }
+                if closed && !path.is_empty() {
+                    let gain = pre[w + 1] - pre[we] - c;
+                    if gain > 1.0 && best.as_ref().is_none_or(|x| gain > x.0) {
+                        best = Some((gain, path));
+                    }
+                }
+            }
+            if let Some((g, p)) = best {
+                found.push((g, we, p));
+            }
+        }
+        if found.is_empty() {
+            break;
+        }
+        found.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let mut taken: Vec<(usize, usize)> = Vec::new();
+        for (_, we, p) in found {
+            let end = we + p.len() + 1;
+            if taken.iter().any(|&(a, b)| we < b && a < end) {
+                continue;
+            }
+            taken.push((we, end));
+            for (x, kv) in p.into_iter().enumerate() {
+                t[we + 1 + x] = kv;
+            }
+        }
+    }
+}
+
+/// Regimes of the intervals lo..hi from their mean controls.
+fn relabel(sec: &Section, b: &mut Built, lo: usize, hi: usize) {
+    let n = sec.n();
+    for w in lo..hi.min(n - 1) {
+        let x = interval(sec.c, sec.i0 + w, sec.i0 + w + 1, b.k[w], b.k[w + 1], sec.force, sec.beta, sec.regen);
+        let tol = 1e-3 * sec.force.f_t_max_n;
+        let r = sec.force.max_regen_force(x.kbar);
+        b.regime[w] = if x.ft > tol {
+            if x.ft >= sec.force.max_tractive_force(x.kbar) - tol { Regime::FullPower } else { Regime::PartialPower }
+        } else if x.fbl < -tol {
+            if -(x.fbl + x.fbr) >= sec.force.f_b_max_n - tol { Regime::FullBraking } else { Regime::PartialBraking }
+        } else if -x.fbr > tol {
+            if -x.fbr >= r - tol { Regime::FullRegen } else { Regime::PartialRegen }
+        } else {
+            Regime::Coasting
+        };
+    }
+    b.regime[n - 1] = b.regime[n - 2];
+}
