@@ -110,8 +110,9 @@ fn solve_section(c: &Corridor, i0: usize, i1: usize, force: &ForceModel, st: &En
     // interpolate to an infinite value, and the feasible set erodes by one node per point along
     // such a climb (Urban Delivery's benchmark corridor was reported infeasible at 24913 m)
     let npts = i1 - i0 + 1;
-    // (with the tolerance on F_t,max that transitions get, so the nodes on v_min link up)
-    let full = |k: f64| force.max_tractive_force(k) * (1.0 + pmp::LOWER_TOL);
+    // (with half the tolerance on F_t,max that transitions get: the nodes on v_min then link up
+    // with slack for the rounding of node speeds, and a launch along v_lo stays feasible)
+    let full = |k: f64| force.max_tractive_force(k) * (1.0 + 0.5 * pmp::LOWER_TOL);
     let mut v_min = vec![0.0; npts];
     v_min[npts - 1] = c.v_lo_mps[i1];
     for w in (0..npts - 1).rev() {
@@ -280,28 +281,43 @@ mod tests {
         assert_agree(&p, &d, "flat");
     }
 
-    /// A 5 % climb of 100 m that full power cannot take at v_lo = 19 m/s (13.2 kN available
-    /// against 15.9 kN needed) but can after a run-up from v_hi = 21 m/s. The DP's lowest node
+    /// A 5 % climb of 120 m that full power cannot take at v_lo = 19 m/s (13.2 kN available
+    /// against 15.4 kN needed) but can after a run-up from v_hi = 20 m/s. The DP's lowest node
     /// per point is the lowest speed from which full power stays above v_lo; with v_lo itself as
     /// the lowest node its feasible set eroded by one node per point up the climb and the
-    /// section was reported infeasible (as Urban Delivery's benchmark corridor at 24913 m). The
-    /// PMP takes the run-up by linking a full-power arc ahead of the climb, and both agree.
+    /// section was reported infeasible (as Urban Delivery's benchmark corridor at 24913 m; this
+    /// test fails that way without it). The PMP's builder has no run-up and falls below v_lo;
+    /// the run-up link of `pmp::regen` (full power ahead of the climb, coasting back down after
+    /// it) makes it feasible, and both solvers agree.
     #[test]
     fn dp_and_pmp_take_a_run_up_where_full_power_cannot_hold_v_lo() {
         let f = ForceModel::default();
-        let c = corridor(2400.0, 2.0, 20.0, 1.0, 0.6, 0.3, |s| if (1400.0..1500.0).contains(&s) { 0.05 } else { 0.0 });
-        let (p, d) = compare(&c, Beta::Constant(f.beta_for_speed(20.0)), false);
+        let mut c = corridor(2400.0, 1.0, 19.5, 0.5, 0.6, 0.3, |s| if (1400.0..1520.0).contains(&s) { 0.05 } else { 0.0 });
+        // the helper caps v_lo by full power from the start; a corridor from fleet statistics
+        // does not know the truck, so v_lo stays at v_ref − v∆ over the climb
+        for i in 0..c.len() {
+            if (1000.0..2000.0).contains(&c.s_m[i]) {
+                c.v_lo_mps[i] = 19.0;
+            }
+        }
+        let (p, d) = compare(&c, Beta::Constant(f.beta_for_speed(19.5)), false);
         assert_eq!(d.status, Status::Solved, "{:?}", d.sections);
         // within the tolerance on F_t,max that the DP's transitions get (pmp::LOWER_TOL)
         let tol = pmp::LOWER_TOL * f.f_t_max_n;
         assert!(p.totals.max_traction_excess_n < tol && d.totals.max_traction_excess_n < tol, "traction excess PMP {} / DP {} N", p.totals.max_traction_excess_n, d.totals.max_traction_excess_n);
-        for sol in [&p, &d] {
-            assert!((0..c.len()).all(|i| sol.k_j[i] >= f.kinetic_energy(c.v_lo_mps[i]) * (1.0 - 1e-6) - 1.0), "below v_lo");
+        for (what, sol) in [("PMP", &p), ("DP", &d)] {
+            let below = (0..c.len()).find(|&i| sol.k_j[i] < f.kinetic_energy(c.v_lo_mps[i]) * (1.0 - 1e-6) - 1.0);
+            assert!(below.is_none(), "{what} below v_lo at {:?} m", below.map(|i| (c.s_m[i], sol.v_mps[i], c.v_lo_mps[i])));
         }
-        // the run-up: faster than v_lo + 0.5 m/s at the foot of the climb
+        // the run-up: near v_hi at the foot of the climb
         let foot = c.s_m.iter().position(|&s| s >= 1400.0).unwrap();
-        assert!(d.v_mps[foot] > 19.5 && p.v_mps[foot] > 19.5, "DP {} / PMP {} m/s at the foot", d.v_mps[foot], p.v_mps[foot]);
-        assert_agree(&p, &d, "run-up");
+        assert!(d.v_mps[foot] > 19.8 && p.v_mps[foot] > 19.8, "DP {} / PMP {} m/s at the foot", d.v_mps[foot], p.v_mps[foot]);
+        // both are optimal to 0.05 % in cost (4.12); the optimum is flat in how the run-up trades
+        // energy against time (measured: cost −0.001 %, energy −0.13 %, time +0.21 %), so trip
+        // time is not compared here (the whole-cycle comparison is in the golden tests)
+        let dc = (p.totals.cost_j - d.totals.cost_j) / d.totals.cost_j;
+        let (de, _) = p.rel_diff(&d);
+        assert!(dc.abs() < 5e-4 && de.abs() < 0.005, "run-up: cost {:+.4} %, energy {:+.4} %", 100.0 * dc, 100.0 * de);
     }
 
     /// ~55 s in debug (fine DP grid, two modes); run with

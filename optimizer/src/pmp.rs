@@ -71,20 +71,26 @@
 //!
 //! # What is partial (stated honestly)
 //!
-//! * **Regenerative braking is not validated** (README, "Regenerative braking"): on the whole
-//!   Urban Delivery cycle the PMP is +6.6 % above [`crate::energy_dp`] in net energy. Missing:
-//!   free-space partial regeneration at K_sr and on K_l (4.29b, 4.29c) is not linked (links
-//!   pass ψ = γ_r as full regeneration); partial regeneration on K_u is used also where
-//!   K_u > K_sr, which 4.29a excludes (µ_u < 0) — the section is then `approximate`; and a
-//!   partial-regeneration arc on K_u followed on the bound by partial braking (a negative jump
-//!   of ψ on the upper bound, excluded by 4.32, also reported `approximate`) is not replaced by
-//!   the descent with full regeneration below K_u that the DP takes on steep downhills.
-//!   Regenerative runs are therefore upper bounds on the true optimum.
+//! * **Friction with regeneration is on K_l, and ψ of the links is not always closed**
+//!   (`pmp::regen` module docs). With F_br at its limit the (γ_r − ψ) ∂F_br/∂K term of (4.22)
+//!   makes friction on K_u non-optimal wherever γ_r P_br,max > β (4.31a leaves the term out)
+//!   and friction on K_l optimal instead. After the builder below, every section is passed
+//!   through `pmp::regen`'s linking: the trajectory is cut to the regeneration envelope into the
+//!   stops (regeneration runs with γ_r P_br,max > β) and free arcs (full power, coasting, full
+//!   regeneration) from every point are linked where they lower the cost (4.12). On the whole
+//!   Urban Delivery cycle with regeneration the PMP is then within 0.02 % of
+//!   [`crate::energy_dp`] in net energy and 0.09 % in trip time (it was +6.6 %), and the
+//!   benchmark corridor's climb at 24.9 km gets its run-up. ψ along a changed stretch is
+//!   rebuilt from the regimes (labels on partial arcs, (4.22) through runs of bang arcs); where
+//!   it does not close within 2·10⁻³ (a band, a switch threshold, a closed end or the sign of a
+//!   jump) the section is `approximate` with that residual — the usual case with regeneration.
+//!   Free-space partial regeneration at K_sr (4.29b) is not linked as an arc of its own.
 //! * **Entering K_u below the label.** A link arriving on a braking arc of K_u with ψ below its
 //!   label closes (ψ jumps up at the entry, 4.32 with h_K = −1); at the far end of a friction
 //!   interval where K_u flattens into a regeneration arc, the arc entered is the latter.
-//! * A climb the truck cannot hold at K_s is taken with full power from the last admissible point
-//!   (no run-up before it); exact when the path lies on K_u, slightly suboptimal otherwise.
+//! * A climb the truck cannot hold at K_s is taken by the builder with full power from the last
+//!   admissible point (no run-up before it); the linking of `pmp::regen` adds the run-up (a
+//!   full-power arc ahead of the climb) where the builder's K would need traction beyond F_t,max.
 //! * A link whose residual has no sign change is taken at the best end of its bracket and the
 //!   section is reported as [`SectionStatus::Approximate`] with the residual. This is the
 //!   documented fallback: the K(s) of such a link is still a feasible, continuous trajectory
@@ -1829,16 +1835,21 @@ pub(crate) mod tests {
                 Regime::PartialBraking => assert_eq!(sol.psi[i], 0.0),
                 Regime::FullPower => assert!(sol.psi[i] >= 1.0 - 1e-9, "ψ = {} on full power at {}", sol.psi[i], c.s_m[i]),
                 Regime::Coasting => assert!(sol.psi[i] >= gamma - 2e-3 && sol.psi[i] <= 1.0 + 2e-3, "ψ = {} coasting at {}", sol.psi[i], c.s_m[i]),
-                Regime::FullRegen => assert!(sol.psi[i] >= -2e-3 && sol.psi[i] <= gamma + 2e-3),
-                Regime::FullBraking => assert!(sol.psi[i] <= 2e-3),
+                Regime::FullRegen => assert!(sol.psi[i] >= -2e-3 && sol.psi[i] <= gamma + 2e-3, "ψ = {} on full regeneration at {}", sol.psi[i], c.s_m[i]),
+                Regime::FullBraking => assert!(sol.psi[i] <= 2e-3, "ψ = {} on full braking at {}", sol.psi[i], c.s_m[i]),
             }
         }
         for i in 1..c.len() - 1 {
             let jump = sol.psi[i] - sol.psi[i - 1];
             // inside a full-power stretch ψ is the backward integral of (4.22) itself; elsewhere
-            // the smooth change over one grid step is far below 0.02, so anything larger is a jump
+            // the smooth change over one grid step is below 0.02 — except within metres of a
+            // stop, where ψ' ∝ K^(−3/2) of (4.22) is steep: a change that matches the step before
+            // or after it (per metre, within 0.02) is that smooth change, not a jump
             let inside_full = sol.regime[i] == Regime::FullPower && sol.regime[i - 1] == Regime::FullPower;
-            if jump.abs() < 0.02 || inside_full || sol.k_j[i] < f.kinetic_energy(1.0) {
+            let per_m = |a: usize| (sol.psi[a] - sol.psi[a - 1]) / (c.s_m[a] - c.s_m[a - 1]);
+            let h = c.s_m[i] - c.s_m[i - 1];
+            let smooth = (i >= 2 && ((per_m(i - 1) - per_m(i)) * h).abs() < 0.02) || (i + 1 < c.len() && ((per_m(i + 1) - per_m(i)) * h).abs() < 0.02);
+            if jump.abs() < 0.02 || inside_full || smooth || sol.k_j[i] < f.kinetic_energy(1.0) {
                 continue;
             }
             let (ku, kl) = (f.kinetic_energy(c.v_hi_mps[i]), f.kinetic_energy(c.v_lo_mps[i]));
@@ -2048,6 +2059,33 @@ pub(crate) mod urban {
         assert!(failed.is_empty(), "necessary conditions fail on (v_s, section) {failed:?}");
     }
 
+    /// The necessary conditions on every `solved` section of the (4 km/h, 1) corridor with
+    /// regeneration at v_s = 35 km/h, solved one by one: ψ rebuilt by `pmp::regen` after its
+    /// links — labels on partial arcs, bands on bang arcs, jumps only on a bound with the sign
+    /// of 4.32. ~40 s in release (26 regenerative solves); run with `--ignored`.
+    #[test]
+    #[ignore = "slow: 26 regenerative solves (~40 s release)"]
+    fn necessary_conditions_hold_on_every_solved_urban_delivery_section_with_regen() {
+        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
+        let (c, force) = urban_corridor(4.0, 1.0);
+        let mut failed = Vec::new();
+        let mut solved = 0;
+        for sec in 0..26u32 {
+            let part = c.sections(sec, sec);
+            let p = pmp::solve(&part, &force, &PmpSettings::new(Beta::Constant(force.beta_for_speed(35.0 / 3.6)), true)).unwrap();
+            if p.sections[0].status == SectionStatus::Solved {
+                solved += 1;
+                let r = std::panic::catch_unwind(|| crate::pmp::tests::check_necessary_conditions(&part, &force, &p, true));
+                if r.is_err() {
+                    failed.push(sec);
+                }
+            }
+        }
+        println!("{solved} of 26 sections solved with regeneration; conditions fail on {failed:?}");
+        assert!(solved >= 10, "{solved} solved");
+        assert!(failed.is_empty(), "necessary conditions fail on sections {failed:?}");
+    }
+
     /// Regeneration on real sections 4–7 of the (4 km/h, 1) corridor (a 1.7 km stretch with
     /// downhills of 2–5 %) at v_s = 35 km/h: regeneration lowers the PMP's net energy against
     /// its own no-regen run, regenerates energy, and the PMP does not undercut the direct
@@ -2077,24 +2115,18 @@ pub(crate) mod urban {
     /// of ψ (4.32), coasts, brakes with full regeneration below K_u and enters K_u at the corner
     /// where the drop ends, ψ jumping up to γ_r there (4.32, h_K = −1). Before, the link only
     /// knew the friction label of the drop and arrived with ψ 0.27 too high (PMP cost +540 kJ
-    /// above the DP; now +123 kJ). What is left is the last 30 m: the PMP rides K_u into the
-    /// final friction drop, the DP leaves K_u earlier with full regeneration (README
-    /// "Regenerative braking"); the section is reported `approximate` there.
+    /// above the DP; +123 kJ after). The last 30 m, where the builder rode K_u into the final
+    /// friction drop, are now linked by `pmp::regen`: K_u is left downward with ψ continuous at
+    /// γ_r and full regeneration runs into the stop (the DP's path). The section is `solved`
+    /// and satisfies the necessary conditions.
     #[test]
     fn regen_link_enters_the_upper_bound_at_the_corner_below_a_drop() {
         use crate::pmp::{self, Beta, PmpSettings, Regime, SectionStatus};
         let (c, force) = urban_corridor(4.0, 1.0);
         let part = c.sections(7, 7);
         let p = pmp::solve(&part, &force, &PmpSettings::new(Beta::Constant(force.beta_for_speed(35.0 / 3.6)), true)).unwrap();
-        // what is still wrong is reported: the partial-regeneration arc of K_u ends in the
-        // friction drop before the stop with a negative jump of ψ on the bound (4.32 excludes
-        // it), at 4936 m; the link before it closes (it was the section's first defect)
-        match p.sections[0].status {
-            SectionStatus::Approximate { at_s_m, residual } => {
-                assert!((4930.0..4944.0).contains(&at_s_m) && residual < 0.0, "{:?}", p.sections[0].status)
-            }
-            ref st => panic!("{st:?}"),
-        }
+        assert_eq!(p.sections[0].status, SectionStatus::Solved);
+        crate::pmp::tests::check_necessary_conditions(&part, &force, &p, true);
         // full regeneration below K_u, then a positive jump of ψ onto a partial-regeneration arc
         let entry = (1..part.len()).find(|&i| p.regime[i - 1] == Regime::FullRegen && p.regime[i] == Regime::PartialRegen).expect("full regen → partial regen");
         assert!(p.psi[entry] - p.psi[entry - 1] > 0.02, "ψ {} → {} at {}", p.psi[entry - 1], p.psi[entry], part.s_m[entry]);

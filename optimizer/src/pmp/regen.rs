@@ -24,7 +24,7 @@
 //! [`crate::energy_dp`] finds the same structure on Urban Delivery: full regeneration down to
 //! K_l where v_lo steepens, friction along K_l, full regeneration again into the stop.
 
-use super::{Built, Regime, Section, SectionStatus, interval, note};
+use super::{Built, LOWER_TOL, Regime, Section, SectionStatus, interval, note};
 
 /// Whether friction belongs on K_l along the whole section: γ_r P_br,max > β everywhere.
 pub(super) fn friction_on_lower(sec: &Section) -> bool {
@@ -73,12 +73,13 @@ pub(super) fn improve(sec: &Section, b: &mut Built) -> bool {
     if n < 3 {
         return false;
     }
-    // (4.12) per interval, with traction beyond F_t,max(K̄) (a K that full power cannot reach,
-    // left by the builder on climbs it does not take with a run-up) priced far above any saving
+    // (4.12) per interval, with traction beyond F_t,max(K̄) or K below K_l (what the builder
+    // leaves on climbs it does not take with a run-up) priced far above any saving
+    let below = |w: usize, k: f64| (sec.path.k_lo[w] * (1.0 - 1e-6) - 1.0 - k).max(0.0);
     let cost = |w: usize, ka: f64, kb: f64| {
         let x = interval(sec.c, sec.i0 + w, sec.i0 + w + 1, ka, kb, sec.force, sec.beta, sec.regen);
         let excess = (x.ft - sec.force.max_tractive_force(x.kbar) - EXCESS_TOL_N).max(0.0);
-        x.cost + EXCESS_PENALTY * excess * (sec.s(w + 1) - sec.s(w))
+        x.cost + EXCESS_PENALTY * (excess * (sec.s(w + 1) - sec.s(w)) + below(w, ka) + below(w + 1, kb))
     };
     let total = |k: &[f64]| (0..n - 1).map(|w| cost(w, k[w], k[w + 1])).sum::<f64>();
     let c0 = total(&b.k);
@@ -107,15 +108,29 @@ pub(super) fn improve(sec: &Section, b: &mut Built) -> bool {
                 b.status = SectionStatus::Solved;
             }
         }
+        // what the links could not make feasible stays reported (as the builder reports it)
+        if let Some(w) = (0..n).find(|&w| feasibility_gap(sec, &b.k, w) > 0.0) {
+            note(b, SectionStatus::Approximate { at_s_m: sec.s(w), residual: -1.0 });
+        }
         if let Some((res, w)) = reconstruct_psi(sec, b, lo.saturating_sub(1), hi) {
             note(b, SectionStatus::Approximate { at_s_m: sec.s(w), residual: res });
+        }
+        // the builder's own unclosed link before the change: ψ rebuilt over the whole section
+        // may close it (all regimes from the forces, ψ from labels and (4.22))
+        if matches!(b.status, SectionStatus::Approximate { at_s_m, .. } if at_s_m < sec.s(lo)) {
+            let mut whole = Built { k: b.k.clone(), psi: vec![f64::NAN; n], regime: b.regime.clone(), links: b.links, status: SectionStatus::Solved };
+            relabel(sec, &mut whole, 0, n - 1);
+            if reconstruct_psi(sec, &mut whole, 0, n - 1).is_none() {
+                *b = whole;
+            }
         }
     }
     true
 }
 
-/// Tolerance on ψ of the reconstruction: bands, switch thresholds and closed ends.
-const PSI_TOL: f64 = 5e-3;
+/// Tolerance on ψ of the reconstruction: bands, switch thresholds and closed ends (the band
+/// tolerance of the necessary-condition check in the tests).
+const PSI_TOL: f64 = 2e-3;
 
 /// dψ/ds of (4.22) off the constraints on interval w at K̄ in the bang regime `r`.
 fn psi_rate(sec: &Section, w: usize, kbar: f64, r: Regime, psi: f64) -> f64 {
@@ -192,8 +207,15 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
             continue;
         }
         // ends: Some(required ψ) when closed (continuity off a bound), the jump sign otherwise
-        let left = if a == 0 { None } else { label(b.regime[a - 1]).map(|l| (l, bound(a))) };
-        let right = if e >= n - 1 { None } else { label(b.regime[e]).map(|l| (l, bound(e))) };
+        // an end on a bound whose allowed jump (4.32) would leave the run's band is closed too
+        // (leaving K_l, where ψ may only fall, into a band above the label: ψ = label)
+        let close = |l: f64, side: f64, w: usize, entering: bool| {
+            let (lo_b, hi_b) = band(b.regime[w]);
+            let up = if entering { -side } else { side }; // +1: ψ on the run's side may only be ≥ l
+            if (up > 0.0 && hi_b <= l + 1e-12) || (up < 0.0 && lo_b >= l - 1e-12) { 0.0 } else { side }
+        };
+        let left = if a == 0 { None } else { label(b.regime[a - 1]).map(|l| (l, close(l, bound(a), a, false))) };
+        let right = if e >= n - 1 { None } else { label(b.regime[e]).map(|l| (l, close(l, bound(e), e - 1, true))) };
         let mut psi = vec![f64::NAN; e + 1];
         let kbar = |w: usize| 0.5 * (b.k[w] + b.k[w + 1]);
         let fwd = |psi: &mut Vec<f64>, from: usize| {
@@ -269,8 +291,28 @@ const MIN_GAIN: f64 = 1e-4;
 
 /// Traction excess that counts as the integrator's error, N (the tests' feasibility limit).
 const EXCESS_TOL_N: f64 = 0.5;
-/// Price of traction beyond F_t,max, J per N·m (any feasible trajectory is cheaper).
+/// Price of traction beyond F_t,max, J per N·m, and of K below K_l, J per J (any feasible
+/// trajectory is cheaper).
 const EXCESS_PENALTY: f64 = 1e3;
+
+/// How far point w of `t` (and the interval after it) is from feasible: K below K_l (J) plus
+/// traction beyond F_t,max on the interval (N), each beyond its tolerance; 0 when feasible.
+fn feasibility_gap(sec: &Section, t: &[f64], w: usize) -> f64 {
+    // LOWER_TOL: the builder's and the DP's tolerance for the corridor builder's own full-power
+    // integration of K_l (launches ride it)
+    let below = (sec.path.k_lo[w] * (1.0 - LOWER_TOL) - 1.0 - t[w]).max(0.0);
+    let excess = if w + 1 < sec.n() {
+        let x = interval(sec.c, sec.i0 + w, sec.i0 + w + 1, t[w], t[w + 1], sec.force, sec.beta, sec.regen);
+        let ftmax = sec.force.max_tractive_force(x.kbar);
+        (x.ft - ftmax - (LOWER_TOL * ftmax).max(EXCESS_TOL_N)).max(0.0)
+    } else {
+        0.0
+    };
+    below + excess
+}
+
+/// Stride of the run-up search (points), see `local_links`.
+const RUNUP_STRIDE: usize = 8;
 
 /// Free arcs a link may use (section 4.3.2): F_t,max, no force, or F_br,max.
 #[derive(Clone, Copy)]
@@ -290,63 +332,114 @@ const MAX_LINK_M: f64 = 800.0;
 fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> f64) {
     let n = sec.n();
     let lower_tol = |w: usize| sec.path.k_lo[w] * (1.0 - 1e-6) - 1.0;
-    for _round in 0..64 {
+    // the cheapest link from `we` over t (gain against t's cost `pre`, samples after we up to the
+    // rejoin point exclusive); it only depends on t within MAX_LINK_M after we
+    let infeasible = |t: &[f64], w: usize| feasibility_gap(sec, t, w) > 0.0;
+    let best_link = |t: &[f64], pre: &[f64], we: usize| -> Option<(f64, Vec<f64>)> {
+        let mut best: Option<(f64, Vec<f64>)> = None;
+        for arc in [Arc::FullPower, Arc::Coast, Arc::FullRegen] {
+            let u = |k: f64| match arc {
+                Arc::FullPower => sec.force.max_tractive_force(k),
+                Arc::Coast => 0.0,
+                Arc::FullRegen => -sec.force.max_regen_force(k),
+            };
+            let (mut k, mut c, mut w) = (t[we], 0.0, we);
+            let mut path = Vec::new();
+            let mut side = 0.0;
+            let mut closed = false;
+            while w + 1 < n && sec.s(w + 1) - sec.s(we) <= MAX_LINK_M {
+                let kn = integrate(sec, w, k, false, u).min(sec.path.k_hi[w + 1]);
+                let d = kn - t[w + 1];
+                let eps = 1e-9 * sec.path.k_hi[w + 1].max(1.0) + 1e-6;
+                if side == 0.0 && d.abs() > eps {
+                    side = d.signum();
+                }
+                if w + 2 == n || (side != 0.0 && d * side <= 0.0) || (side == 0.0 && w > we) {
+                    // rejoin t at w + 1 (an arc that never left t is no link)
+                    closed = side != 0.0;
+                    c += cost(w, k, t[w + 1]);
+                    break;
+                }
+                if kn < lower_tol(w + 1) {
+                    break;
+                }
+                c += cost(w, k, kn);
+                path.push(kn);
+                k = kn;
+                w += 1;
+            }
+            if closed && !path.is_empty() {
+                let gain = pre[w + 1] - pre[we] - c;
+                if gain > 1.0 && best.as_ref().is_none_or(|x| gain > x.0) {
+                    best = Some((gain, path));
+                }
+            }
+        }
+        // a run-up: full power ahead of a stretch the trajectory cannot take (K below K_l or
+        // traction beyond F_t,max there), then coasting from any point of it back down onto t
+        // (coasting is tried only from beyond the last infeasible point of the window; starts
+        // and coasting points on a stride of RUNUP_STRIDE points, which the single-arc links
+        // of the next rounds refine)
+        let last_bad = if we % RUNUP_STRIDE == 0 { (we + 1..n).take_while(|&w| sec.s(w) - sec.s(we) <= MAX_LINK_M).filter(|&w| infeasible(t, w)).last() } else { None };
+        if let Some(last_bad) = last_bad {
+            let up = |k: f64| sec.force.max_tractive_force(k);
+            let (mut k, mut c, mut w) = (t[we], 0.0, we);
+            let mut path: Vec<f64> = Vec::new();
+            while w + 1 < n && sec.s(w + 1) - sec.s(we) <= MAX_LINK_M {
+                let kn = integrate(sec, w, k, false, up).min(sec.path.k_hi[w + 1]);
+                if kn <= t[w + 1] || kn < lower_tol(w + 1) {
+                    break;
+                }
+                c += cost(w, k, kn);
+                path.push(kn);
+                k = kn;
+                w += 1;
+                if w <= last_bad || w % RUNUP_STRIDE != 0 {
+                    continue;
+                }
+                // coast down from here
+                let (mut kc, mut cc, mut x) = (k, c, w);
+                let mut tail: Vec<f64> = Vec::new();
+                while x + 1 < n && sec.s(x + 1) - sec.s(we) <= MAX_LINK_M {
+                    let kn2 = integrate(sec, x, kc, false, |_| 0.0).min(sec.path.k_hi[x + 1]);
+                    if kn2 <= t[x + 1] || x + 2 == n {
+                        cc += cost(x, kc, t[x + 1]);
+                        let gain = pre[x + 1] - pre[we] - cc;
+                        if gain > 1.0 && best.as_ref().is_none_or(|b| gain > b.0) {
+                            best = Some((gain, path.iter().chain(&tail).copied().collect()));
+                        }
+                        break;
+                    }
+                    if kn2 < lower_tol(x + 1) {
+                        break;
+                    }
+                    cc += cost(x, kc, kn2);
+                    tail.push(kn2);
+                    kc = kn2;
+                    x += 1;
+                }
+            }
+        }
+        best
+    };
+    let prefix = |t: &[f64]| {
         let mut pre = vec![0.0; n];
         for w in 0..n - 1 {
             pre[w + 1] = pre[w] + cost(w, t[w], t[w + 1]);
         }
-        // (gain, start, samples after the start up to the rejoin point exclusive)
-        let mut found: Vec<(f64, usize, Vec<f64>)> = Vec::new();
-        for we in 0..n - 1 {
-            let mut best: Option<(f64, Vec<f64>)> = None;
-            for arc in [Arc::FullPower, Arc::Coast, Arc::FullRegen] {
-                let u = |k: f64| match arc {
-                    Arc::FullPower => sec.force.max_tractive_force(k),
-                    Arc::Coast => 0.0,
-                    Arc::FullRegen => -sec.force.max_regen_force(k),
-                };
-                let (mut k, mut c, mut w) = (t[we], 0.0, we);
-                let mut path = Vec::new();
-                let mut side = 0.0;
-                let mut closed = false;
-                while w + 1 < n && sec.s(w + 1) - sec.s(we) <= MAX_LINK_M {
-                    let kn = integrate(sec, w, k, false, u).min(sec.path.k_hi[w + 1]);
-                    let d = kn - t[w + 1];
-                    let eps = 1e-9 * sec.path.k_hi[w + 1].max(1.0) + 1e-6;
-                    if side == 0.0 && d.abs() > eps {
-                        side = d.signum();
-                    }
-                    if w + 2 == n || (side != 0.0 && d * side <= 0.0) || (side == 0.0 && w > we) {
-                        // rejoin t at w + 1 (an arc that never left t is no link)
-                        closed = side != 0.0;
-                        c += cost(w, k, t[w + 1]);
-                        break;
-                    }
-                    if kn < lower_tol(w + 1) {
-                        break;
-                    }
-                    c += cost(w, k, kn);
-                    path.push(kn);
-                    k = kn;
-                    w += 1;
-                }
-                if closed && !path.is_empty() {
-                    let gain = pre[w + 1] - pre[we] - c;
-                    if gain > 1.0 && best.as_ref().is_none_or(|x| gain > x.0) {
-                        best = Some((gain, path));
-                    }
-                }
-            }
-            if let Some((g, p)) = best {
-                found.push((g, we, p));
-            }
-        }
-        if found.is_empty() {
+        pre
+    };
+    let mut pre = prefix(t);
+    let mut cand: Vec<Option<(f64, Vec<f64>)>> = (0..n - 1).map(|we| best_link(t, &pre, we)).collect();
+    for _round in 0..64 {
+        let mut order: Vec<usize> = (0..n - 1).filter(|&we| cand[we].is_some()).collect();
+        if order.is_empty() {
             break;
         }
-        found.sort_by(|a, b| b.0.total_cmp(&a.0));
+        order.sort_by(|&a, &b| cand[b].as_ref().unwrap().0.total_cmp(&cand[a].as_ref().unwrap().0));
         let mut taken: Vec<(usize, usize)> = Vec::new();
-        for (_, we, p) in found {
+        for we in order {
+            let p = cand[we].as_ref().unwrap().1.clone();
             let end = we + p.len() + 1;
             if taken.iter().any(|&(a, b)| we < b && a < end) {
                 continue;
@@ -356,13 +449,21 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                 t[we + 1 + x] = kv;
             }
         }
+        // only links whose window reaches a changed stretch can have changed
+        pre = prefix(t);
+        for (we, c) in cand.iter_mut().enumerate() {
+            let (s0, s1) = (sec.s(we), sec.s(we) + MAX_LINK_M);
+            if taken.iter().any(|&(a, b)| s0 <= sec.s(b) && sec.s(a) <= s1) {
+                *c = best_link(t, &pre, we);
+            }
+        }
     }
 }
 
 /// Regimes of the intervals lo..hi from their mean controls.
 fn relabel(sec: &Section, b: &mut Built, lo: usize, hi: usize) {
     let n = sec.n();
-    for w in lo..hi.min(n - 1) {
+    for w in lo..(hi + 1).min(n - 1) {
         let x = interval(sec.c, sec.i0 + w, sec.i0 + w + 1, b.k[w], b.k[w + 1], sec.force, sec.beta, sec.regen);
         let tol = 1e-3 * sec.force.f_t_max_n;
         let r = sec.force.max_regen_force(x.kbar);
@@ -375,6 +476,21 @@ fn relabel(sec: &Section, b: &mut Built, lo: usize, hi: usize) {
         } else {
             Regime::Coasting
         };
+    }
+    // a junction interval — from off the bounds onto one or back, with a partial arc's force
+    // only because the link meets the bound inside the interval — belongs to the bang arc it
+    // closes (ψ there is that arc's, 4.32 applies at the bound point)
+    let near = |a: f64, c: f64| (a - c).abs() <= 2e-3 * c.max(1.0);
+    let on = |w: usize| near(b.k[w], sec.path.k_hi[w]) || near(b.k[w], sec.path.k_lo[w]);
+    let bang = |r: Regime| matches!(r, Regime::FullPower | Regime::Coasting | Regime::FullRegen | Regime::FullBraking);
+    for w in lo..(hi + 1).min(n - 1) {
+        if !bang(b.regime[w]) && on(w) != on(w + 1) {
+            let prev = (w > 0 && bang(b.regime[w - 1])).then(|| b.regime[w - 1]);
+            let next = (w + 2 < n && bang(b.regime[w + 1])).then(|| b.regime[w + 1]);
+            if let Some(r) = if on(w + 1) { prev.or(next) } else { next.or(prev) } {
+                b.regime[w] = r;
+            }
+        }
     }
     b.regime[n - 1] = b.regime[n - 2];
 }
