@@ -2032,14 +2032,13 @@ pub(crate) mod urban {
     }
 
     /// Known failure (issue 5): the necessary conditions on every `solved` section of the
-    /// (4 km/h, 1) corridor, solved one by one at v_s = 35 and 40 km/h. Measured: 3 of 37
-    /// fail (35 km/h: 21; 40 km/h: 9, 13), each by a change of ψ of −0.02…−0.04 over one 1 m
-    /// step within 10 m of a stop. There v < 3 m/s and ψ' = c_a (ψ − (v_s/v)³) of (4.22) is
-    /// steep, so the check's fixed 0.02-per-step threshold for "a jump" flags a smooth change —
-    /// a limit of the check, kept here rather than loosening it. (Before ψ on full-power arcs
-    /// entering K_l was given its jump at the entry, 17 failed with ψ < 1 on full power.)
+    /// (4 km/h, 1) corridor, solved one by one at v_s = 35 and 40 km/h. Measured: 1 of 37 fails
+    /// (40 km/h, section 9): ψ changes by −0.104 over the 1 m step at 5926 m, 2 m before the
+    /// stop, off both bounds. Three failed before the check told a steep smooth change near a
+    /// stop (ψ' ∝ K^(−3/2), matching the step before or after it) from a jump; 17 before ψ on
+    /// full-power arcs entering K_l got its jump at the entry.
     #[test]
-    #[ignore = "known failure: 3 of 37 solved sections, steep smooth ψ within 10 m of a stop (doc comment)"]
+    #[ignore = "known failure: 1 of 37 solved sections, a ψ step of -0.10 two metres before a stop (doc comment)"]
     fn necessary_conditions_hold_on_every_solved_urban_delivery_section() {
         use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
         let (c, force) = urban_corridor(4.0, 1.0);
@@ -2062,9 +2061,12 @@ pub(crate) mod urban {
     /// The necessary conditions on every `solved` section of the (4 km/h, 1) corridor with
     /// regeneration at v_s = 35 km/h, solved one by one: ψ rebuilt by `pmp::regen` after its
     /// links — labels on partial arcs, bands on bang arcs, jumps only on a bound with the sign
-    /// of 4.32. ~40 s in release (26 regenerative solves); run with `--ignored`.
+    /// of 4.32. ~40 s in release (26 regenerative solves); run with `--ignored`. Known failure
+    /// (issue 5), measured: 10 of 26 sections `solved`, 1 of them fails — section 6, which
+    /// the builder solves without a link: ψ = 0.708 on a full-regeneration interval 3 m before
+    /// the stop (the builder labels an interval by ψ at its end, and ψ crosses γ_r there).
     #[test]
-    #[ignore = "slow: 26 regenerative solves (~40 s release)"]
+    #[ignore = "slow (26 regenerative solves, ~40 s release) and a known failure on section 6 (doc comment)"]
     fn necessary_conditions_hold_on_every_solved_urban_delivery_section_with_regen() {
         use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
         let (c, force) = urban_corridor(4.0, 1.0);

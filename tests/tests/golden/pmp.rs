@@ -54,7 +54,8 @@ fn benchmark_beta_per_subsection_matches_the_direct_reference() {
 /// The whole cycle, PMP against DP, with solve times (run by hand for BENCHMARKS.md):
 /// `cargo test --workspace --locked --test golden pmp::whole_cycle -- --ignored --nocapture`.
 /// Prints every row, then fails on every row outside the tolerances (energy 0.5 %,
-/// trip time 0.2 %): today the benchmark's time and the regen row (README PMP section).
+/// trip time 0.2 %); every row is inside since friction braking with regeneration moved to K_l
+/// and the benchmark's climb got its run-up (README PMP section).
 #[test]
 #[ignore]
 fn whole_cycle() {
