@@ -314,14 +314,6 @@ fn feasibility_gap(sec: &Section, t: &[f64], w: usize) -> f64 {
 /// Stride of the run-up search (points), see `local_links`.
 const RUNUP_STRIDE: usize = 8;
 
-/// Free arcs a link may use (section 4.3.2): F_t,max, no force, or F_br,max.
-#[derive(Clone, Copy)]
-enum Arc {
-    FullPower,
-    Coast,
-    FullRegen,
-}
-
 /// Longest link tried, m (a braking approach or a run-up; longer arcs that leave the trajectory
 /// rejoin it only where the bounds force them to).
 const MAX_LINK_M: f64 = 800.0;
@@ -335,44 +327,48 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
     // the cheapest link from `we` over t (gain against t's cost `pre`, samples after we up to the
     // rejoin point exclusive); it only depends on t within MAX_LINK_M after we
     let infeasible = |t: &[f64], w: usize| feasibility_gap(sec, t, w) > 0.0;
+    // one arc `u` from (w0, k0) over t until it crosses t (from the side it leaves t on, or
+    // `side` if given), leaves the corridor or runs out of the window of `we`: (samples after
+    // w0 up to the rejoin point exclusive, the rejoin point, the arc's cost to it, closed)
+    let follow = |t: &[f64], we: usize, w0: usize, k0: f64, mut side: f64, u: &dyn Fn(f64) -> f64| -> (Vec<f64>, usize, f64, bool) {
+        let (mut k, mut c, mut w) = (k0, 0.0, w0);
+        let mut path = Vec::new();
+        while w + 1 < n && sec.s(w + 1) - sec.s(we) <= MAX_LINK_M {
+            let kn = integrate(sec, w, k, false, u).min(sec.path.k_hi[w + 1]);
+            let d = kn - t[w + 1];
+            let eps = 1e-9 * sec.path.k_hi[w + 1].max(1.0) + 1e-6;
+            if side == 0.0 && d.abs() > eps {
+                side = d.signum();
+            }
+            if w + 2 == n || (side != 0.0 && d * side <= 0.0) || (side == 0.0 && w > w0) {
+                // rejoin t at w + 1 (an arc that never left t is no link)
+                c += cost(w, k, t[w + 1]);
+                return (path, w + 1, c, side != 0.0);
+            }
+            if kn < lower_tol(w + 1) {
+                break;
+            }
+            c += cost(w, k, kn);
+            path.push(kn);
+            k = kn;
+            w += 1;
+        }
+        (path, w, c, false)
+    };
     let best_link = |t: &[f64], pre: &[f64], we: usize| -> Option<(f64, Vec<f64>)> {
         let mut best: Option<(f64, Vec<f64>)> = None;
-        for arc in [Arc::FullPower, Arc::Coast, Arc::FullRegen] {
-            let u = |k: f64| match arc {
-                Arc::FullPower => sec.force.max_tractive_force(k),
-                Arc::Coast => 0.0,
-                Arc::FullRegen => -sec.force.max_regen_force(k),
-            };
-            let (mut k, mut c, mut w) = (t[we], 0.0, we);
-            let mut path = Vec::new();
-            let mut side = 0.0;
-            let mut closed = false;
-            while w + 1 < n && sec.s(w + 1) - sec.s(we) <= MAX_LINK_M {
-                let kn = integrate(sec, w, k, false, u).min(sec.path.k_hi[w + 1]);
-                let d = kn - t[w + 1];
-                let eps = 1e-9 * sec.path.k_hi[w + 1].max(1.0) + 1e-6;
-                if side == 0.0 && d.abs() > eps {
-                    side = d.signum();
-                }
-                if w + 2 == n || (side != 0.0 && d * side <= 0.0) || (side == 0.0 && w > we) {
-                    // rejoin t at w + 1 (an arc that never left t is no link)
-                    closed = side != 0.0;
-                    c += cost(w, k, t[w + 1]);
-                    break;
-                }
-                if kn < lower_tol(w + 1) {
-                    break;
-                }
-                c += cost(w, k, kn);
-                path.push(kn);
-                k = kn;
-                w += 1;
+        let mut offer = |gain: f64, path: Vec<f64>| {
+            if gain > 1.0 && best.as_ref().is_none_or(|x| gain > x.0) {
+                best = Some((gain, path));
             }
+        };
+        let full = |k: f64| sec.force.max_tractive_force(k);
+        let coast = |_: f64| 0.0;
+        let regen = |k: f64| -sec.force.max_regen_force(k);
+        for u in [&full as &dyn Fn(f64) -> f64, &coast, &regen] {
+            let (path, end, c, closed) = follow(t, we, we, t[we], 0.0, u);
             if closed && !path.is_empty() {
-                let gain = pre[w + 1] - pre[we] - c;
-                if gain > 1.0 && best.as_ref().is_none_or(|x| gain > x.0) {
-                    best = Some((gain, path));
-                }
+                offer(pre[end] - pre[we] - c, path);
             }
         }
         // a run-up: full power ahead of a stretch the trajectory cannot take (K below K_l or
@@ -382,11 +378,10 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         // of the next rounds refine)
         let last_bad = if we % RUNUP_STRIDE == 0 { (we + 1..n).take_while(|&w| sec.s(w) - sec.s(we) <= MAX_LINK_M).filter(|&w| infeasible(t, w)).last() } else { None };
         if let Some(last_bad) = last_bad {
-            let up = |k: f64| sec.force.max_tractive_force(k);
             let (mut k, mut c, mut w) = (t[we], 0.0, we);
             let mut path: Vec<f64> = Vec::new();
             while w + 1 < n && sec.s(w + 1) - sec.s(we) <= MAX_LINK_M {
-                let kn = integrate(sec, w, k, false, up).min(sec.path.k_hi[w + 1]);
+                let kn = integrate(sec, w, k, false, full).min(sec.path.k_hi[w + 1]);
                 if kn <= t[w + 1] || kn < lower_tol(w + 1) {
                     break;
                 }
@@ -394,29 +389,11 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                 path.push(kn);
                 k = kn;
                 w += 1;
-                if w <= last_bad || w % RUNUP_STRIDE != 0 {
-                    continue;
-                }
-                // coast down from here
-                let (mut kc, mut cc, mut x) = (k, c, w);
-                let mut tail: Vec<f64> = Vec::new();
-                while x + 1 < n && sec.s(x + 1) - sec.s(we) <= MAX_LINK_M {
-                    let kn2 = integrate(sec, x, kc, false, |_| 0.0).min(sec.path.k_hi[x + 1]);
-                    if kn2 <= t[x + 1] || x + 2 == n {
-                        cc += cost(x, kc, t[x + 1]);
-                        let gain = pre[x + 1] - pre[we] - cc;
-                        if gain > 1.0 && best.as_ref().is_none_or(|b| gain > b.0) {
-                            best = Some((gain, path.iter().chain(&tail).copied().collect()));
-                        }
-                        break;
+                if w > last_bad && w % RUNUP_STRIDE == 0 {
+                    let (tail, end, cc, closed) = follow(t, we, w, k, 1.0, &coast);
+                    if closed {
+                        offer(pre[end] - pre[we] - c - cc, path.iter().chain(&tail).copied().collect());
                     }
-                    if kn2 < lower_tol(x + 1) {
-                        break;
-                    }
-                    cc += cost(x, kc, kn2);
-                    tail.push(kn2);
-                    kc = kn2;
-                    x += 1;
                 }
             }
         }
