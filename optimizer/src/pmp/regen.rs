@@ -89,6 +89,14 @@ pub(super) fn improve(sec: &Section, b: &mut Built) -> bool {
             *x = x.min(e);
         }
     }
+    // a section the builder closed (every link, feasible) inside the envelope is an extremal
+    // and is kept: the linking is for what the builder left open (measured on Urban Delivery
+    // without regeneration at β of 40 km/h: linking all sections lowered one solved section's
+    // cost by 1.1 kJ, 0.016 %, and made the whole-cycle solve 1.5× slower)
+    let clipped = t.iter().zip(&b.k).any(|(a, c)| a != c);
+    if b.status == SectionStatus::Solved && !clipped {
+        return false;
+    }
     local_links(sec, &mut t, &cost);
     // a link that gains less than MIN_GAIN of the section's cost is within the grid's
     // resolution of the builder's extremal, which is kept with its closed ψ
