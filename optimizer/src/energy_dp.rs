@@ -250,12 +250,13 @@ fn solve_section(c: &Corridor, i0: usize, i1: usize, force: &ForceModel, st: &En
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::pmp::tests::{check_necessary_conditions, corridor};
     use crate::pmp::{PmpSettings, Status};
 
-    fn compare(c: &Corridor, beta: Beta, regen: bool) -> (PmpSolution, PmpSolution) {
+    /// PMP and the direct reference on one corridor with the Table 4.1 force model.
+    pub(crate) fn compare(c: &Corridor, beta: Beta, regen: bool) -> (PmpSolution, PmpSolution) {
         let f = ForceModel::default();
         let p = pmp::solve(c, &f, &PmpSettings::new(beta.clone(), regen)).unwrap();
         let d = solve(c, &f, &EnergyDpSettings::new(beta, regen)).unwrap();

@@ -499,14 +499,19 @@ pub fn control_for_psi(force: &ForceModel, regen: bool, psi: f64, k: f64) -> (Re
 /// Right-hand side of (4.1) and (4.22) off the constraints (µ_u = µ_l = 0).
 #[inline]
 fn rhs(force: &ForceModel, regen: bool, beta: f64, grade: f64, k: f64, psi: f64) -> (f64, f64) {
-    let gamma = if regen { force.gamma_r } else { 0.0 };
     let (_, [ft, fbr, fbl, dft, dfbr, dfbl]) = control_for_psi(force, regen, psi, k);
     let kk = k.max(1.0);
     let dk = ft + fbr + fbl + force.environment_force(kk, grade);
-    let dpsi = (1.0 - psi) * dft + (gamma - psi) * dfbr - psi * dfbl
-        - beta * (force.mass_kg / (8.0 * kk * kk * kk)).sqrt()
-        + psi * force.air_coeff();
-    (dk, dpsi)
+    (dk, adjoint_rate(force, regen, beta, k, psi, [dft, dfbr, dfbl]))
+}
+
+/// dψ/ds of (4.22) off the constraints at K with the force derivatives
+/// [∂F_t/∂K, ∂F_br/∂K, ∂F_bl/∂K] of the regime in force.
+#[inline]
+fn adjoint_rate(force: &ForceModel, regen: bool, beta: f64, k: f64, psi: f64, [dft, dfbr, dfbl]: [f64; 3]) -> f64 {
+    let gamma = if regen { force.gamma_r } else { 0.0 };
+    let kk = k.max(1.0);
+    (1.0 - psi) * dft + (gamma - psi) * dfbr - psi * dfbl - beta * (force.mass_kg / (8.0 * kk * kk * kk)).sqrt() + psi * force.air_coeff()
 }
 
 /// Class of one grid interval of the anchor path P = clamp(K_s, K_l, K_u) (4.3.3–4.3.5).
@@ -1904,9 +1909,7 @@ pub(crate) mod tests {
     fn regen_brakes_by_friction_only_on_the_lower_bound() {
         let f = ForceModel::default();
         let c = corridor(1500.0, 1.0, 15.0, 2.0, 1.0, 0.6, |_| 0.0);
-        let beta = Beta::Constant(f.beta_for_speed(14.0));
-        let p = solve(&c, &f, &PmpSettings::new(beta.clone(), true)).unwrap();
-        let d = crate::energy_dp::solve(&c, &f, &crate::energy_dp::EnergyDpSettings::new(beta, true)).unwrap();
+        let (p, d) = crate::energy_dp::tests::compare(&c, Beta::Constant(f.beta_for_speed(14.0)), true);
         let mut friction_m = 0.0;
         for i in 0..c.len() - 1 {
             if p.f_bl_n[i] < -50.0 {

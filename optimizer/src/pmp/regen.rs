@@ -66,8 +66,10 @@ pub(super) fn envelope(sec: &Section) -> Vec<f64> {
     b
 }
 
-/// Replaces a regenerative section's trajectory by the envelope-limited one when that is
-/// cheaper (module docs). Returns whether it changed anything.
+/// Cuts a regenerative section to the regeneration envelope and links free arcs into any
+/// section the builder left open or the envelope changed, keeping the result when it is
+/// cheaper (module docs); then rebuilds regimes, ψ and the status. Returns whether it changed
+/// anything.
 pub(super) fn improve(sec: &Section, b: &mut Built) -> bool {
     let n = sec.n();
     if n < 3 {
@@ -75,7 +77,7 @@ pub(super) fn improve(sec: &Section, b: &mut Built) -> bool {
     }
     // (4.12) per interval, with traction beyond F_t,max(K̄) or K below K_l (what the builder
     // leaves on climbs it does not take with a run-up) priced far above any saving
-    let below = |w: usize, k: f64| (sec.path.k_lo[w] * (1.0 - 1e-6) - 1.0 - k).max(0.0);
+    let below = |w: usize, k: f64| (link_floor(sec, w) - k).max(0.0);
     let cost = |w: usize, ka: f64, kb: f64| {
         let x = interval(sec.c, sec.i0 + w, sec.i0 + w + 1, ka, kb, sec.force, sec.beta, sec.regen);
         let excess = (x.ft - sec.force.max_tractive_force(x.kbar) - EXCESS_TOL_N).max(0.0);
@@ -152,8 +154,25 @@ fn psi_rate(sec: &Section, w: usize, kbar: f64, r: Regime, psi: f64) -> f64 {
     let (_, [_, _, _, dft, dfbr, dfbl]) = super::control_for_psi(sec.force, sec.regen, rep, kbar);
     let i = sec.i0 + w;
     let beta = 0.5 * (sec.beta.at(i) + sec.beta.at(i + 1));
-    let kk = kbar.max(1.0);
-    (1.0 - psi) * dft + (gamma - psi) * dfbr - psi * dfbl - beta * (sec.force.mass_kg / (8.0 * kk * kk * kk)).sqrt() + psi * sec.force.air_coeff()
+    super::adjoint_rate(sec.force, sec.regen, beta, kbar, psi, [dft, dfbr, dfbl])
+}
+
+/// Which bound K is on at point w (within 2·10⁻³ of it): +1 upper (ψ may jump up there, 4.32),
+/// −1 lower (ψ may jump down), 0 off the bounds.
+fn bound_side(sec: &Section, k: f64, w: usize) -> f64 {
+    let near = |a: f64, c: f64| (a - c).abs() <= 2e-3 * c.max(1.0);
+    if near(k, sec.path.k_hi[w]) {
+        1.0
+    } else if near(k, sec.path.k_lo[w]) {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
+/// The lowest K a link may take at point w: K_l within 10⁻⁶ (and 1 J).
+fn link_floor(sec: &Section, w: usize) -> f64 {
+    sec.path.k_lo[w] * (1.0 - 1e-6) - 1.0
 }
 
 /// ψ on the intervals `lo..hi` (and the runs of bang arcs reaching into them) after linking:
@@ -178,17 +197,7 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
         Regime::FullRegen => (0.0, gamma),
         _ => (f64::NEG_INFINITY, 0.0),
     };
-    let near = |a: f64, b: f64| (a - b).abs() <= 2e-3 * b.max(1.0);
-    // +1 on the upper bound (ψ may jump up), −1 on the lower (down), 0 off the bounds
-    let bound = |w: usize| {
-        if near(b.k[w], sec.path.k_hi[w]) {
-            1.0
-        } else if near(b.k[w], sec.path.k_lo[w]) {
-            -1.0
-        } else {
-            0.0
-        }
-    };
+    let bound = |w: usize| bound_side(sec, b.k[w], w);
     let mut worst: Option<(f64, usize)> = None;
     let mut flag = |res: f64, w: usize| {
         if res.abs() > PSI_TOL && worst.is_none_or(|(r, _)| res.abs() > r.abs()) {
@@ -331,7 +340,6 @@ const MAX_LINK_M: f64 = 800.0;
 /// on their stretch, the best first among those that do not overlap, until none is left.
 fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> f64) {
     let n = sec.n();
-    let lower_tol = |w: usize| sec.path.k_lo[w] * (1.0 - 1e-6) - 1.0;
     // the cheapest link from `we` over t (gain against t's cost `pre`, samples after we up to the
     // rejoin point exclusive); it only depends on t within MAX_LINK_M after we
     let infeasible = |t: &[f64], w: usize| feasibility_gap(sec, t, w) > 0.0;
@@ -353,7 +361,7 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                 c += cost(w, k, t[w + 1]);
                 return (path, w + 1, c, side != 0.0);
             }
-            if kn < lower_tol(w + 1) {
+            if kn < link_floor(sec, w + 1) {
                 break;
             }
             c += cost(w, k, kn);
@@ -390,7 +398,7 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
             let mut path: Vec<f64> = Vec::new();
             while w + 1 < n && sec.s(w + 1) - sec.s(we) <= MAX_LINK_M {
                 let kn = integrate(sec, w, k, false, full).min(sec.path.k_hi[w + 1]);
-                if kn <= t[w + 1] || kn < lower_tol(w + 1) {
+                if kn <= t[w + 1] || kn < link_floor(sec, w + 1) {
                     break;
                 }
                 c += cost(w, k, kn);
@@ -465,8 +473,7 @@ fn relabel(sec: &Section, b: &mut Built, lo: usize, hi: usize) {
     // a junction interval — from off the bounds onto one or back, with a partial arc's force
     // only because the link meets the bound inside the interval — belongs to the bang arc it
     // closes (ψ there is that arc's, 4.32 applies at the bound point)
-    let near = |a: f64, c: f64| (a - c).abs() <= 2e-3 * c.max(1.0);
-    let on = |w: usize| near(b.k[w], sec.path.k_hi[w]) || near(b.k[w], sec.path.k_lo[w]);
+    let on = |w: usize| bound_side(sec, b.k[w], w) != 0.0;
     let bang = |r: Regime| matches!(r, Regime::FullPower | Regime::Coasting | Regime::FullRegen | Regime::FullBraking);
     for w in lo..(hi + 1).min(n - 1) {
         if !bang(b.regime[w]) && on(w) != on(w + 1) {
