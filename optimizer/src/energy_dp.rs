@@ -332,7 +332,7 @@ pub(crate) mod tests {
             let (p, d) = compare(&c, Beta::Constant(f.beta_for_speed(15.0)), regen);
             assert_agree(&p, &d, if regen { "downhill regen" } else { "downhill" });
             if !regen {
-                check_necessary_conditions(&c, &f, &p, regen);
+                check_necessary_conditions(&c, &f, &Beta::Constant(f.beta_for_speed(15.0)), &p, regen);
             }
         }
     }

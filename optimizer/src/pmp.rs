@@ -83,7 +83,8 @@
 //!   benchmark corridor's climb at 24.9 km gets its run-up. ψ along a changed stretch is
 //!   rebuilt from the regimes (labels on partial arcs, (4.22) through runs of bang arcs); where
 //!   it does not close within 2·10⁻³ (a band, a switch threshold, a closed end or the sign of a
-//!   jump) the section is `approximate` with that residual — the usual case with regeneration.
+//!   jump) the section is `approximate` with that residual, unless the whole-section rebuild below closes
+//!   it (7 of 26 sections stay approximate with regeneration at 35 km/h).
 //!   Free-space partial regeneration at K_sr (4.29b) is not linked as an arc of its own.
 //! * **Entering K_u below the label.** A link arriving on a braking arc of K_u with ψ below its
 //!   label closes (ψ jumps up at the entry, 4.32 with h_K = −1); at the far end of a friction
@@ -94,12 +95,17 @@
 //! * A link whose residual has no sign change is taken at the best end of its bracket and the
 //!   section is reported as [`SectionStatus::Approximate`] with the residual. This is the
 //!   documented fallback: the K(s) of such a link is still a feasible, continuous trajectory
-//!   (no jumps of K); what is not closed is the ψ bookkeeping (typically a coast that reaches a
-//!   braking arc on K_u with ψ above the label where no earlier exit exists: the stretch starts
-//!   at the end of a full-power arc and no coast from it grazes K_l). Without regeneration, on the
-//!   whole Urban Delivery cycle at (4 km/h, 1) 19 of 26 sections are `solved` at β of 40 km/h
-//!   and 18 at 35 km/h, and the approximate ones agree with [`crate::energy_dp`] section by
-//!   section in cost to 0.1 % (README, "Energy-optimal speed by PMP").
+//!   (no jumps of K); what is not closed is the ψ bookkeeping.
+//! * **ψ rebuilt over the whole section.** Last, ψ is rebuilt over every section from its final
+//!   K(s) (`pmp::regen::close_psi`): regimes from the mean forces, labels on partial arcs,
+//!   (4.22) along runs of bang arcs split where they touch a bound, jumps only on a bound with
+//!   the sign of 4.32; kept when it closes. This closes what the builder's bookkeeping left
+//!   open (a coast leaving K_u towards a braking arc, shot for a ψ = 1 anchor; a coast grazing
+//!   K_l inside a run). Without regeneration, on the whole Urban Delivery cycle at (4 km/h, 1)
+//!   25 of 26 sections are then `solved` at β of 35 and of 40 km/h (18–19 before); with
+//!   regeneration 19 of 26 at 35 km/h (10 before). The approximate ones agree with
+//!   [`crate::energy_dp`] section by section in cost to 0.1 % (without regeneration) and 0.5 %
+//!   (with) (README, "Energy-optimal speed by PMP").
 //!
 //! Totals are computed from the K(s) samples on the corridor grid by [`evaluate`]: per interval
 //! the mean control u = ΔK/Δs − F_env(K̄), split into traction, regeneration and friction braking,
@@ -1594,6 +1600,7 @@ pub fn solve(corridor: &Corridor, force: &ForceModel, settings: &PmpSettings) ->
         let sec = Section { c: corridor, force, beta: &settings.beta, regen: settings.regen, i0, path, h_max: settings.h_max_m, tol_s: settings.tol_s_m };
         let mut built = solve_section(&sec);
         regen::improve(&sec, &mut built);
+        regen::close_psi(&sec, &mut built);
         k[i0..=i1].copy_from_slice(&built.k);
         psi[i0..=i1].copy_from_slice(&built.psi);
         regime[i0..=i1].copy_from_slice(&built.regime);
@@ -1831,7 +1838,27 @@ pub(crate) mod tests {
 
     /// Necessary conditions along a solution: ψ = 1 on partial power, ψ jumps only where K
     /// touches a bound, up on the upper bound and down on the lower one (4.32).
-    pub(crate) fn check_necessary_conditions(c: &Corridor, f: &ForceModel, sol: &PmpSolution, regen: bool) {
+    /// The change of ψ over interval `w` that (4.22) gives off the constraints in the interval's
+    /// bang regime (Heun at the interval's mean K); 0 on a partial arc (ψ holds its label).
+    fn adjoint_step(c: &Corridor, f: &ForceModel, beta: &Beta, regen: bool, sol: &PmpSolution, w: usize) -> f64 {
+        let gamma = if regen { f.gamma_r } else { 0.0 };
+        let rep = match sol.regime[w] {
+            Regime::FullPower => 2.0,
+            Regime::Coasting => 0.5 * (1.0 + gamma),
+            Regime::FullRegen => 0.5 * gamma,
+            Regime::FullBraking => -1.0,
+            _ => return 0.0,
+        };
+        let kbar = 0.5 * (sol.k_j[w] + sol.k_j[w + 1]);
+        let (_, [_, _, _, dft, dfbr, dfbl]) = control_for_psi(f, regen, rep, kbar);
+        let b = 0.5 * (beta.at(w) + beta.at(w + 1));
+        let rate = |psi: f64| adjoint_rate(f, regen, b, kbar, psi, [dft, dfbr, dfbl]);
+        let h = c.s_m[w + 1] - c.s_m[w];
+        let k1 = rate(sol.psi[w]);
+        0.5 * h * (k1 + rate(sol.psi[w] + h * k1))
+    }
+
+    pub(crate) fn check_necessary_conditions(c: &Corridor, f: &ForceModel, beta: &Beta, sol: &PmpSolution, regen: bool) {
         let gamma = if regen { f.gamma_r } else { 0.0 };
         for i in 0..c.len() - 1 {
             match sol.regime[i] {
@@ -1854,7 +1881,9 @@ pub(crate) mod tests {
             let per_m = |a: usize| (sol.psi[a] - sol.psi[a - 1]) / (c.s_m[a] - c.s_m[a - 1]);
             let h = c.s_m[i] - c.s_m[i - 1];
             let smooth = (i >= 2 && ((per_m(i - 1) - per_m(i)) * h).abs() < 0.02) || (i + 1 < c.len() && ((per_m(i + 1) - per_m(i)) * h).abs() < 0.02);
-            if jump.abs() < 0.02 || inside_full || smooth || sol.k_j[i] < f.kinetic_energy(1.0) {
+            // or the step is the one (4.22) itself gives over the interval (within 0.02)
+            let follows_4_22 = (jump - adjoint_step(c, f, beta, regen, sol, i - 1)).abs() < 0.02;
+            if jump.abs() < 0.02 || inside_full || smooth || follows_4_22 || sol.k_j[i] < f.kinetic_energy(1.0) {
                 continue;
             }
             let (ku, kl) = (f.kinetic_energy(c.v_hi_mps[i]), f.kinetic_energy(c.v_lo_mps[i]));
@@ -1872,7 +1901,7 @@ pub(crate) mod tests {
             let c = corridor(3200.0, 1.0, 15.0, 4.0, 0.6, 0.3, downhill);
             let sol = solve(&c, &f, &PmpSettings::new(Beta::Constant(f.beta_for_speed(v_s)), false)).unwrap();
             assert_eq!(sol.status, Status::Solved, "v_s = {v_s}: {:?}", sol.sections);
-            check_necessary_conditions(&c, &f, &sol, false);
+            check_necessary_conditions(&c, &f, &Beta::Constant(f.beta_for_speed(v_s)), &sol, false);
         }
     }
 
@@ -1896,7 +1925,7 @@ pub(crate) mod tests {
         assert_eq!(sol.status, Status::Solved, "{:?}", sol.sections);
         let kinds: Vec<Regime> = std::iter::once(sol.regime[0]).chain(sol.switches.iter().map(|s| s.to)).collect();
         assert!(kinds.windows(3).any(|w| w == [Regime::Coasting, Regime::PartialBraking, Regime::Coasting]), "{:?}", sol.switches);
-        check_necessary_conditions(&c, &f, &sol, false);
+        check_necessary_conditions(&c, &f, &Beta::Constant(f.beta_for_speed(15.0)), &sol, false);
     }
 
     /// With regeneration, friction braking belongs on the lower bound (`pmp::regen`): a stop
@@ -1994,7 +2023,7 @@ pub(crate) mod urban {
         assert_eq!(p.sections[0].status, SectionStatus::Solved, "{:?}", p.sections[0]);
         let ten = part.sections(10, 10);
         let p10 = pmp::solve(&ten, &force, &PmpSettings::new(Beta::Constant(force.beta_for_speed(35.0 / 3.6)), false)).unwrap();
-        crate::pmp::tests::check_necessary_conditions(&ten, &force, &p10, false);
+        crate::pmp::tests::check_necessary_conditions(&ten, &force, &Beta::Constant(force.beta_for_speed(35.0 / 3.6)), &p10, false);
         let (de, dt) = p.rel_diff(&d);
         assert!(de.abs() < 0.005, "energy {:+.3} %", 100.0 * de);
         assert!(dt.abs() < 0.002, "trip time {:+.3} %", 100.0 * dt);
@@ -2013,10 +2042,37 @@ pub(crate) mod urban {
             let part = c.sections(sec, sec);
             let p = pmp::solve(&part, &force, &PmpSettings::new(Beta::Constant(force.beta_for_speed(40.0 / 3.6)), false)).unwrap();
             assert_eq!(p.sections[0].status, SectionStatus::Solved, "section {sec}");
-            crate::pmp::tests::check_necessary_conditions(&part, &force, &p, false);
+            crate::pmp::tests::check_necessary_conditions(&part, &force, &Beta::Constant(force.beta_for_speed(40.0 / 3.6)), &p, false);
             let down = (1..part.len()).filter(|&i| p.psi[i] - p.psi[i - 1] < -0.02).count();
             assert!(down >= 1, "section {sec}: a negative jump of ψ");
         }
+    }
+
+    /// Section 10 of the (4 km/h, 1) corridor at v_s = 40 km/h: the truck brakes on K_u at 40
+    /// km/h (6144–6177 m), leaves it where K_u rises and coasts 142 m into the next braking arc
+    /// of K_u (6322 m); later a coast grazes K_l (6470 m) on its way to a braking arc. The
+    /// builder shot the first coast for a ψ = 1 anchor and reported `approximate` (residual
+    /// 0.99 at 6180 m). ψ rebuilt over the section from its K(s) closes: the coast carries ψ
+    /// from (4.22) backward from 0 at the braking arc (an extra joule there is braked away, so
+    /// its value is only the time it saves), ψ jumps up leaving K_u and down at the K_l touch,
+    /// both with the sign of 4.32.
+    #[test]
+    fn a_coast_between_two_braking_arcs_of_k_u_carries_psi_near_zero() {
+        use crate::pmp::{self, Beta, PmpSettings, Regime, SectionStatus};
+        let (c, force) = urban_corridor(4.0, 1.0);
+        let part = c.sections(10, 10);
+        let beta = Beta::Constant(force.beta_for_speed(40.0 / 3.6));
+        let p = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), false)).unwrap();
+        assert_eq!(p.sections[0].status, SectionStatus::Solved);
+        crate::pmp::tests::check_necessary_conditions(&part, &force, &beta, &p, false);
+        let at = |s: f64| part.s_m.iter().position(|&x| x >= s).unwrap();
+        for s in [6200.0, 6250.0, 6300.0] {
+            assert_eq!(p.regime[at(s)], Regime::Coasting, "coasting at {s} m");
+            assert!(p.psi[at(s)] > 0.0 && p.psi[at(s)] < 0.1, "ψ = {} at {s} m", p.psi[at(s)]);
+        }
+        let down = (at(6440.0)..at(6550.0)).find(|&i| p.psi[i] - p.psi[i - 1] < -0.5).expect("a negative jump before the last braking arc");
+        let kl = force.kinetic_energy(part.v_lo_mps[down]);
+        assert!((p.k_j[down] - kl).abs() < 2e-3 * kl, "the jump at {} m is on K_l", part.s_m[down]);
     }
 
     /// A full-power arc that enters K_l above K_s (where (4.22) gives ψ' > 0 at ψ = 1) ends with a
@@ -2030,33 +2086,38 @@ pub(crate) mod urban {
             let part = c.sections(sec, sec);
             let p = pmp::solve(&part, &force, &PmpSettings::new(Beta::Constant(force.beta_for_speed(40.0 / 3.6)), false)).unwrap();
             assert_eq!(p.sections[0].status, SectionStatus::Solved, "section {sec}");
-            crate::pmp::tests::check_necessary_conditions(&part, &force, &p, false);
+            crate::pmp::tests::check_necessary_conditions(&part, &force, &Beta::Constant(force.beta_for_speed(40.0 / 3.6)), &p, false);
         }
     }
 
-    /// Known failure (issue 5): the necessary conditions on every `solved` section of the
-    /// (4 km/h, 1) corridor, solved one by one at v_s = 35 and 40 km/h. Measured: 1 of 37 fails
-    /// (40 km/h, section 9): ψ changes by −0.104 over the 1 m step at 5926 m, 2 m before the
-    /// stop, off both bounds. Three failed before the check told a steep smooth change near a
-    /// stop (ψ' ∝ K^(−3/2), matching the step before or after it) from a jump; 17 before ψ on
-    /// full-power arcs entering K_l got its jump at the entry.
+    /// The necessary conditions on every section of the (4 km/h, 1) corridor, solved one by one
+    /// at v_s = 35 and 40 km/h: every section but one per β must be `solved` (ψ closed), and
+    /// every solved one must pass [`tests::check_necessary_conditions`]. Measured: 25 of 26
+    /// solved at each β, all pass. ~30 s in debug (52 solves); run with `--ignored`. Before ψ
+    /// was rebuilt over whole sections (`pmp::regen::close_psi`) 18–19 were solved and 1 of 37
+    /// failed the check: a steep change of ψ 2 m before a stop that the check took for a jump
+    /// (it now also accepts a step that (4.22) itself gives over the interval).
     #[test]
-    #[ignore = "known failure: 1 of 37 solved sections, a ψ step of -0.10 two metres before a stop (doc comment)"]
+    #[ignore = "slow in debug (52 solves, ~30 s); run with --ignored"]
     fn necessary_conditions_hold_on_every_solved_urban_delivery_section() {
         use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
         let (c, force) = urban_corridor(4.0, 1.0);
         let mut failed = Vec::new();
         for vs in [35.0, 40.0] {
+            let mut solved = 0;
             for sec in 0..26u32 {
                 let part = c.sections(sec, sec);
                 let p = pmp::solve(&part, &force, &PmpSettings::new(Beta::Constant(force.beta_for_speed(vs / 3.6)), false)).unwrap();
                 if p.sections[0].status == SectionStatus::Solved {
-                    let r = std::panic::catch_unwind(|| crate::pmp::tests::check_necessary_conditions(&part, &force, &p, false));
+                    solved += 1;
+                    let r = std::panic::catch_unwind(|| crate::pmp::tests::check_necessary_conditions(&part, &force, &Beta::Constant(force.beta_for_speed(vs / 3.6)), &p, false));
                     if r.is_err() {
                         failed.push((vs, sec));
                     }
                 }
             }
+            println!("v_s = {vs} km/h: {solved} of 26 sections solved");
+            assert!(solved >= 25, "v_s = {vs} km/h: {solved} of 26 solved");
         }
         assert!(failed.is_empty(), "necessary conditions fail on (v_s, section) {failed:?}");
     }
@@ -2064,12 +2125,12 @@ pub(crate) mod urban {
     /// The necessary conditions on every `solved` section of the (4 km/h, 1) corridor with
     /// regeneration at v_s = 35 km/h, solved one by one: ψ rebuilt by `pmp::regen` after its
     /// links — labels on partial arcs, bands on bang arcs, jumps only on a bound with the sign
-    /// of 4.32. ~40 s in release (26 regenerative solves); run with `--ignored`. Known failure
-    /// (issue 5), measured: 10 of 26 sections `solved`, 1 of them fails — section 6, which
-    /// the builder solves without a link: ψ = 0.708 on a full-regeneration interval 3 m before
-    /// the stop (the builder labels an interval by ψ at its end, and ψ crosses γ_r there).
+    /// of 4.32. ~40 s in release (26 regenerative solves); run with `--ignored`. Measured:
+    /// 19 of 26 sections `solved`, all pass (10 solved and 1 failing before ψ was rebuilt over
+    /// whole sections). The 7 others are `approximate`: K(s) agrees with the DP, ψ of the
+    /// cost-chosen links does not close (issue 5).
     #[test]
-    #[ignore = "slow (26 regenerative solves, ~40 s release) and a known failure on section 6 (doc comment)"]
+    #[ignore = "slow (26 regenerative solves, ~40 s release); run with --ignored"]
     fn necessary_conditions_hold_on_every_solved_urban_delivery_section_with_regen() {
         use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
         let (c, force) = urban_corridor(4.0, 1.0);
@@ -2080,14 +2141,14 @@ pub(crate) mod urban {
             let p = pmp::solve(&part, &force, &PmpSettings::new(Beta::Constant(force.beta_for_speed(35.0 / 3.6)), true)).unwrap();
             if p.sections[0].status == SectionStatus::Solved {
                 solved += 1;
-                let r = std::panic::catch_unwind(|| crate::pmp::tests::check_necessary_conditions(&part, &force, &p, true));
+                let r = std::panic::catch_unwind(|| crate::pmp::tests::check_necessary_conditions(&part, &force, &Beta::Constant(force.beta_for_speed(35.0 / 3.6)), &p, true));
                 if r.is_err() {
                     failed.push(sec);
                 }
             }
         }
         println!("{solved} of 26 sections solved with regeneration; conditions fail on {failed:?}");
-        assert!(solved >= 10, "{solved} solved");
+        assert!(solved >= 19, "{solved} solved");
         assert!(failed.is_empty(), "necessary conditions fail on sections {failed:?}");
     }
 
@@ -2131,7 +2192,7 @@ pub(crate) mod urban {
         let part = c.sections(7, 7);
         let p = pmp::solve(&part, &force, &PmpSettings::new(Beta::Constant(force.beta_for_speed(35.0 / 3.6)), true)).unwrap();
         assert_eq!(p.sections[0].status, SectionStatus::Solved);
-        crate::pmp::tests::check_necessary_conditions(&part, &force, &p, true);
+        crate::pmp::tests::check_necessary_conditions(&part, &force, &Beta::Constant(force.beta_for_speed(35.0 / 3.6)), &p, true);
         // full regeneration below K_u, then a positive jump of ψ onto a partial-regeneration arc
         let entry = (1..part.len()).find(|&i| p.regime[i - 1] == Regime::FullRegen && p.regime[i] == Regime::PartialRegen).expect("full regen → partial regen");
         assert!(p.psi[entry] - p.psi[entry - 1] > 0.02, "ψ {} → {} at {}", p.psi[entry - 1], p.psi[entry], part.s_m[entry]);
@@ -2247,9 +2308,9 @@ pub(crate) mod urban {
         for b in &d.sections { if b.status != pmp::SectionStatus::Solved { println!("DP section {} {:?}", b.section, b.status); } }
         println!("TOTAL {:?} E {:.4} vs {:.4} MJ dE {de:+.3} % T {:.1} vs {:.1} dT {dt:+.3} % times {tp:.2} s / {td:.2} s", p.status, p.totals.energy_net_j / 1e6, d.totals.energy_net_j / 1e6, p.totals.trip_time_s, d.totals.trip_time_s);
         if let Ok(dump) = std::env::var("DUMP") {
-            let mut out = String::from("s,vlo,vhi,vref,grade,sec,kp,kd,psi,regp,regd\n");
+            let mut out = String::from("s,vlo,vhi,vref,grade,sec,kp,kd,psi,regp,regd,ft,fbr,fbl\n");
             for i in 0..c.len() {
-                out += &format!("{},{},{},{},{},{},{},{},{},{},{}\n", c.s_m[i], c.v_lo_mps[i], c.v_hi_mps[i], c.v_ref_mps[i], c.grade[i], c.section[i], p.k_j[i], d.k_j[i], p.psi[i], p.regime[i].name(), d.regime[i].name());
+                out += &format!("{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", c.s_m[i], c.v_lo_mps[i], c.v_hi_mps[i], c.v_ref_mps[i], c.grade[i], c.section[i], p.k_j[i], d.k_j[i], p.psi[i], p.regime[i].name(), d.regime[i].name(), p.f_t_n[i], p.f_br_n[i], p.f_bl_n[i]);
             }
             std::fs::write(dump, out).unwrap();
         }

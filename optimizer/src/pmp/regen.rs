@@ -125,17 +125,33 @@ pub(super) fn improve(sec: &Section, b: &mut Built) -> bool {
         if let Some((res, w)) = reconstruct_psi(sec, b, lo.saturating_sub(1), hi) {
             note(b, SectionStatus::Approximate { at_s_m: sec.s(w), residual: res });
         }
-        // the builder's own unclosed link before the change: ψ rebuilt over the whole section
-        // may close it (all regimes from the forces, ψ from labels and (4.22))
-        if matches!(b.status, SectionStatus::Approximate { at_s_m, .. } if at_s_m < sec.s(lo)) {
-            let mut whole = Built { k: b.k.clone(), psi: vec![f64::NAN; n], regime: b.regime.clone(), links: b.links, status: SectionStatus::Solved };
-            relabel(sec, &mut whole, 0, n - 1);
-            if reconstruct_psi(sec, &mut whole, 0, n - 1).is_none() {
-                *b = whole;
-            }
-        }
     }
     true
+}
+
+/// ψ rebuilt over the whole section from its final K(s), kept when it closes: regimes from the
+/// mean forces ([`relabel`]), labels on partial arcs, (4.22) along runs of bang arcs, jumps
+/// only on a bound with the sign of 4.32 ([`reconstruct_psi`]). This closes sections whose
+/// K(s) is an extremal but whose ψ bookkeeping in the builder or the links is not — a coast
+/// that leaves K_u towards a braking arc, shot for a ψ = 1 anchor; a coast that grazes K_l
+/// inside a run; a junction interval labelled by ψ at its end — and gives a solved section
+/// regimes that agree with its forces. Sections infeasible (residual −1) are left alone;
+/// where the rebuild does not close, the builder's ψ and status stand.
+pub(super) fn close_psi(sec: &Section, b: &mut Built) {
+    let open = match b.status {
+        SectionStatus::Solved => true,
+        SectionStatus::Approximate { residual, .. } => residual != -1.0,
+        SectionStatus::Infeasible { .. } => false,
+    };
+    if !open {
+        return;
+    }
+    let n = sec.n();
+    let mut whole = Built { k: b.k.clone(), psi: vec![f64::NAN; n], regime: b.regime.clone(), links: b.links, status: SectionStatus::Solved };
+    relabel(sec, &mut whole, 0, n - 1);
+    if reconstruct_psi(sec, &mut whole, 0, n - 1).is_none() {
+        *b = whole;
+    }
 }
 
 /// Tolerance on ψ of the reconstruction: bands, switch thresholds and closed ends (the band
@@ -177,11 +193,14 @@ fn link_floor(sec: &Section, w: usize) -> f64 {
 
 /// ψ on the intervals `lo..hi` (and the runs of bang arcs reaching into them) after linking:
 /// on partial arcs the label of the regime (1, γ_r, 0); along a run of bang arcs (full power,
-/// coasting, full regeneration, full braking) the solution of (4.22) from the run's fixed end
-/// — an end that continues a partial arc off the bounds (ψ continuous there), else an
-/// internal switch (ψ at the threshold between the two regimes). Ends on a bound may jump
-/// with the sign of 4.32, ends at a stop are free. Returns the worst violation beyond
-/// [`PSI_TOL`] (band, switch threshold, the other closed end or the sign of a jump) and where.
+/// coasting, full regeneration, full braking) the solution of (4.22). A run is split where it
+/// touches a bound inside (a coast grazing K_l on its way to a braking arc): ψ may jump there
+/// with the sign of 4.32, so each piece has its own solution. A piece is fixed by an end that
+/// continues a partial arc off the bounds (ψ continuous there), else by an internal switch (ψ
+/// at the threshold between the two regimes); a piece with neither takes the start value that
+/// best meets its band and the jump signs at its ends. Ends on a bound may jump with the sign
+/// of 4.32, ends at a stop are free. Returns the worst violation beyond [`PSI_TOL`] (band,
+/// switch threshold, the other closed end or the sign of a jump) and where.
 fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option<(f64, usize)> {
     let n = sec.n();
     let gamma = if sec.regen { sec.force.gamma_r } else { 0.0 };
@@ -198,10 +217,43 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
         _ => (f64::NEG_INFINITY, 0.0),
     };
     let bound = |w: usize| bound_side(sec, b.k[w], w);
+    let gap = |w: usize| if bound(w) > 0.0 { (b.k[w] - sec.path.k_hi[w]).abs() } else { (b.k[w] - sec.path.k_lo[w]).abs() };
     let mut worst: Option<(f64, usize)> = None;
     let mut flag = |res: f64, w: usize| {
         if res.abs() > PSI_TOL && worst.is_none_or(|(r, _)| res.abs() > r.abs()) {
             worst = Some((res, w));
+        }
+    };
+    // the violation of a jump from ψ⁻ to ψ⁺ at a point on bound `side` (0: no jump allowed)
+    let jump_violation = |before: f64, after: f64, side: f64| {
+        let jump = after - before;
+        if side == 0.0 { jump } else { (-jump * side).max(0.0) }
+    };
+    let threshold = |w: usize| {
+        let (l0, h0) = band(b.regime[w - 1]);
+        let (l1, h1) = band(b.regime[w]);
+        if (h1 - l0).abs() < 1e-12 { l0 } else if (h0 - l1).abs() < 1e-12 { h0 } else { f64::NAN }
+    };
+    let kbar = |w: usize| 0.5 * (b.k[w] + b.k[w + 1]);
+    // (4.22) along intervals u..v (Heun), forward from seg[0] or backward from seg[v - u]
+    let fwd = |seg: &mut [f64], u: usize, from: usize, v: usize| {
+        for w in from..v {
+            let h = sec.s(w + 1) - sec.s(w);
+            let r = b.regime[w];
+            let p = seg[w - u];
+            let k1 = psi_rate(sec, w, kbar(w), r, p);
+            let k2 = psi_rate(sec, w, kbar(w), r, p + h * k1);
+            seg[w + 1 - u] = p + 0.5 * h * (k1 + k2);
+        }
+    };
+    let bwd = |seg: &mut [f64], u: usize, from: usize| {
+        for w in (u..from).rev() {
+            let h = sec.s(w + 1) - sec.s(w);
+            let r = b.regime[w];
+            let p = seg[w + 1 - u];
+            let k1 = psi_rate(sec, w, kbar(w), r, p);
+            let k2 = psi_rate(sec, w, kbar(w), r, p - h * k1);
+            seg[w - u] = p - 0.5 * h * (k1 + k2);
         }
     };
     let mut x = 0;
@@ -210,6 +262,10 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
         if let Some(l) = label(r) {
             if x >= lo && x <= hi {
                 b.psi[x] = l;
+                // from one partial arc straight into another: a jump at the point between
+                if let Some(l0) = (x > 0).then(|| label(b.regime[x - 1])).flatten() {
+                    flag(jump_violation(l0, l, bound(x)), x);
+                }
             }
             x += 1;
             continue;
@@ -233,68 +289,130 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
         };
         let left = if a == 0 { None } else { label(b.regime[a - 1]).map(|l| (l, close(l, bound(a), a, false))) };
         let right = if e >= n - 1 { None } else { label(b.regime[e]).map(|l| (l, close(l, bound(e), e - 1, true))) };
+        // touches of a bound inside the run: one point per stretch near the bound (the closest),
+        // stretches joined to the run's ends belong to those ends
+        let mut cuts = vec![(a, 0.0)];
+        let mut p = a;
+        while p <= e {
+            let side = bound(p);
+            if side == 0.0 {
+                p += 1;
+                continue;
+            }
+            let (mut q, mut best) = (p, p);
+            while q <= e && bound(q) == side {
+                if gap(q) < gap(best) {
+                    best = q;
+                }
+                q += 1;
+            }
+            if p > a && q <= e {
+                cuts.push((best, side));
+            }
+            p = q;
+        }
+        cuts.push((e, 0.0));
+        // ψ after each point (psi) and arriving at each cut from the piece before it (arrive)
         let mut psi = vec![f64::NAN; e + 1];
-        let kbar = |w: usize| 0.5 * (b.k[w] + b.k[w + 1]);
-        let fwd = |psi: &mut Vec<f64>, from: usize| {
-            for w in from..e {
-                let h = sec.s(w + 1) - sec.s(w);
-                let r = b.regime[w];
-                let k1 = psi_rate(sec, w, kbar(w), r, psi[w]);
-                let k2 = psi_rate(sec, w, kbar(w), r, psi[w] + h * k1);
-                psi[w + 1] = psi[w] + 0.5 * h * (k1 + k2);
-            }
+        let mut arrive = vec![f64::NAN; e + 1];
+        let pieces = cuts.len() - 1;
+        let end_of = |j: usize, psi: &[f64], arrive: &[f64]| {
+            // (neighbour ψ, side) at the piece's left and right ends; NaN when not yet known
+            let l = if j == 0 { left.map(|(l, s)| (l, s)) } else { Some((arrive[cuts[j].0], cuts[j].1)) };
+            let r = if j + 1 == pieces { right.map(|(l, s)| (l, s)) } else { Some((psi[cuts[j + 1].0], cuts[j + 1].1)) };
+            (l, r)
         };
-        let bwd = |psi: &mut Vec<f64>, from: usize| {
-            for w in (a..from).rev() {
-                let h = sec.s(w + 1) - sec.s(w);
-                let r = b.regime[w];
-                let k1 = psi_rate(sec, w, kbar(w), r, psi[w + 1]);
-                let k2 = psi_rate(sec, w, kbar(w), r, psi[w + 1] - h * k1);
-                psi[w] = psi[w + 1] - 0.5 * h * (k1 + k2);
-            }
-        };
-        let switch = (a + 1..e).find(|&w| b.regime[w] != b.regime[w - 1]);
-        let threshold = |w: usize| {
-            let (l0, h0) = band(b.regime[w - 1]);
-            let (l1, h1) = band(b.regime[w]);
-            if (h1 - l0).abs() < 1e-12 { l0 } else if (h0 - l1).abs() < 1e-12 { h0 } else { f64::NAN }
-        };
-        match (left, right, switch) {
-            (Some((l, 0.0)), _, _) => {
-                psi[a] = l;
-                fwd(&mut psi, a);
-            }
-            (_, Some((l, 0.0)), _) => {
-                psi[e] = l;
-                bwd(&mut psi, e);
-            }
-            (_, _, Some(p)) if threshold(p).is_finite() => {
-                psi[p] = threshold(p);
-                fwd(&mut psi, p);
-                bwd(&mut psi, p);
-            }
-            _ => {
-                let (l0, h0) = band(b.regime[a]);
-                psi[a] = if h0.is_finite() && l0.is_finite() { 0.5 * (l0 + h0) } else if h0.is_finite() { h0 - 0.5 } else { l0 + 0.5 };
-                fwd(&mut psi, a);
+        let mut done = vec![false; pieces];
+        for free_pass in [false, true] {
+            for j in 0..pieces {
+                if done[j] {
+                    continue;
+                }
+                let (u, v) = (cuts[j].0, cuts[j + 1].0);
+                let mut seg = vec![f64::NAN; v - u + 1];
+                let switch = (u + 1..v).find(|&w| b.regime[w] != b.regime[w - 1] && threshold(w).is_finite());
+                match (j == 0, left, j + 1 == pieces, right, switch) {
+                    (true, Some((l, 0.0)), ..) => {
+                        seg[0] = l;
+                        fwd(&mut seg, u, u, v);
+                    }
+                    (_, _, true, Some((l, 0.0)), _) => {
+                        seg[v - u] = l;
+                        bwd(&mut seg, u, v);
+                    }
+                    (.., Some(p)) => {
+                        seg[p - u] = threshold(p);
+                        fwd(&mut seg, u, p, v);
+                        bwd(&mut seg, u, p);
+                    }
+                    _ if !free_pass => continue,
+                    _ => {
+                        // free piece: the value at one end that best meets the band and the
+                        // jumps — the neighbour's ψ at either end (no jump there), or a grid
+                        // over the band from either end (ψ' ∝ K^(−3/2) of (4.22) near a stop
+                        // makes the forward solution from the stop ill-conditioned)
+                        let (le, re) = end_of(j, &psi, &arrive);
+                        let mut cands: Vec<(bool, f64)> = Vec::new();
+                        for (from_left, r) in [(true, b.regime[u]), (false, b.regime[v - 1])] {
+                            let (l0, h0) = band(r);
+                            let (lo_c, hi_c) = (l0.max(-2.0), h0.min(3.0));
+                            cands.extend((0..=32).map(|i| (from_left, lo_c + (hi_c - lo_c) * i as f64 / 32.0)));
+                        }
+                        cands.extend(le.map(|x| (true, x.0)).filter(|x| x.1.is_finite()));
+                        cands.extend(re.map(|x| (false, x.0)).filter(|x| x.1.is_finite()));
+                        let solve = |seg: &mut [f64], (from_left, c0): (bool, f64)| {
+                            if from_left {
+                                seg[0] = c0;
+                                fwd(seg, u, u, v);
+                            } else {
+                                seg[v - u] = c0;
+                                bwd(seg, u, v);
+                            }
+                        };
+                        let mut best = (f64::INFINITY, (true, f64::NAN));
+                        for c in cands {
+                            solve(&mut seg, c);
+                            let mut worst_c = 0.0f64;
+                            for w in u..v {
+                                let (l1, h1) = band(b.regime[w]);
+                                worst_c = worst_c.max((seg[w - u] - h1).max(l1 - seg[w - u]).max(0.0));
+                            }
+                            if let Some((nb, side)) = le.filter(|x| x.0.is_finite()) {
+                                worst_c = worst_c.max(jump_violation(nb, seg[0], side).abs());
+                            }
+                            if let Some((nb, side)) = re.filter(|x| x.0.is_finite()) {
+                                worst_c = worst_c.max(jump_violation(seg[v - u], nb, side).abs());
+                            }
+                            if !(worst_c >= best.0) {
+                                best = (worst_c, c);
+                            }
+                        }
+                        solve(&mut seg, best.1);
+                    }
+                }
+                psi[u..v].copy_from_slice(&seg[..v - u]);
+                arrive[v] = seg[v - u];
+                done[j] = true;
             }
         }
-        // checks: bands, switches, closed ends, jump signs (4.32)
+        // checks: bands, switches, closed ends, jump signs (4.32) at the ends and the touches
         for w in a..e {
             let (l0, h0) = band(b.regime[w]);
             flag((psi[w] - h0).max(l0 - psi[w]).max(0.0), w);
-            if w > a && b.regime[w] != b.regime[w - 1] {
+            // at a touch ψ may jump instead of crossing the threshold (4.32, checked below)
+            if w > a && b.regime[w] != b.regime[w - 1] && !cuts.iter().any(|c| c.0 == w) {
                 let th = threshold(w);
                 flag(if th.is_finite() { psi[w] - th } else { 1.0 }, w);
             }
         }
         if let Some((l, side)) = left {
-            let jump = psi[a] - l;
-            flag(if side == 0.0 { jump } else { (-jump * side).max(0.0) }, a);
+            flag(jump_violation(l, psi[a], side), a);
         }
         if let Some((l, side)) = right {
-            let jump = l - psi[e];
-            flag(if side == 0.0 { jump } else { (-jump * side).max(0.0) }, e);
+            flag(jump_violation(arrive[e], l, side), e);
+        }
+        for &(t, side) in &cuts[1..pieces] {
+            flag(jump_violation(arrive[t], psi[t], side), t);
         }
         for w in a..e {
             b.psi[w] = psi[w];
@@ -459,13 +577,22 @@ fn relabel(sec: &Section, b: &mut Built, lo: usize, hi: usize) {
     for w in lo..(hi + 1).min(n - 1) {
         let x = interval(sec.c, sec.i0 + w, sec.i0 + w + 1, b.k[w], b.k[w + 1], sec.force, sec.beta, sec.regen);
         let tol = 1e-3 * sec.force.f_t_max_n;
-        let r = sec.force.max_regen_force(x.kbar);
+        // a limit that depends on K (P/v) moves across the interval: a control held at it has
+        // a mean between the limit's least and largest value over the interval (K monotone
+        // inside it), not necessarily the limit at K̄
+        let range = |f: &dyn Fn(f64) -> f64| {
+            let v = [f(b.k[w]), f(b.k[w + 1]), f(x.kbar)];
+            (v.iter().cloned().fold(f64::INFINITY, f64::min), v.iter().cloned().fold(0.0, f64::max))
+        };
+        let (ft_least, _) = range(&|k| sec.force.max_tractive_force(k));
+        let (r_least, r_most) = if sec.regen { range(&|k| sec.force.max_regen_force(k)) } else { (0.0, 0.0) };
+        let brake = -(x.fbr + x.fbl);
         b.regime[w] = if x.ft > tol {
-            if x.ft >= sec.force.max_tractive_force(x.kbar) - tol { Regime::FullPower } else { Regime::PartialPower }
-        } else if x.fbl < -tol {
-            if -(x.fbl + x.fbr) >= sec.force.f_b_max_n - tol { Regime::FullBraking } else { Regime::PartialBraking }
-        } else if -x.fbr > tol {
-            if -x.fbr >= r - tol { Regime::FullRegen } else { Regime::PartialRegen }
+            if x.ft >= ft_least - tol { Regime::FullPower } else { Regime::PartialPower }
+        } else if brake > r_most + tol {
+            if brake >= sec.force.f_b_max_n - tol { Regime::FullBraking } else { Regime::PartialBraking }
+        } else if brake > tol {
+            if brake >= r_least - tol { Regime::FullRegen } else { Regime::PartialRegen }
         } else {
             Regime::Coasting
         };
@@ -474,14 +601,40 @@ fn relabel(sec: &Section, b: &mut Built, lo: usize, hi: usize) {
     // only because the link meets the bound inside the interval — belongs to the bang arc it
     // closes (ψ there is that arc's, 4.32 applies at the bound point)
     let on = |w: usize| bound_side(sec, b.k[w], w) != 0.0;
+    // on the anchor of a partial arc: a bound, or the stabilisation energy off the bounds
+    // (K_s of 4.25 for partial power, K_sr for partial regeneration: the builder holds them
+    // exactly)
+    let anchored = |w: usize, r: Regime| {
+        let beta = sec.beta.at(sec.i0 + w);
+        let ks = match r {
+            Regime::PartialPower => super::stabilisation_energy(sec.force, beta),
+            Regime::PartialRegen => super::stabilisation_regen_energy(sec.force, beta),
+            _ => f64::NAN,
+        };
+        on(w) || (b.k[w] - ks).abs() <= 1e-6 * ks
+    };
     let bang = |r: Regime| matches!(r, Regime::FullPower | Regime::Coasting | Regime::FullRegen | Regime::FullBraking);
     for w in lo..(hi + 1).min(n - 1) {
-        if !bang(b.regime[w]) && on(w) != on(w + 1) {
+        if !bang(b.regime[w]) && anchored(w, b.regime[w]) != anchored(w + 1, b.regime[w]) {
             let prev = (w > 0 && bang(b.regime[w - 1])).then(|| b.regime[w - 1]);
             let next = (w + 2 < n && bang(b.regime[w + 1])).then(|| b.regime[w + 1]);
-            if let Some(r) = if on(w + 1) { prev.or(next) } else { next.or(prev) } {
+            if let Some(r) = if anchored(w + 1, b.regime[w]) { prev.or(next) } else { next.or(prev) } {
                 b.regime[w] = r;
             }
+        }
+    }
+    // one interval off the bounds between two bang arcs is below the grid's resolution: a
+    // switch inside it (full power to coasting) gives it a partial arc's mean force, and it
+    // belongs to the arc before the switch (ψ at its start is in that arc's band); where two
+    // links of the same bang arc meet inside it (full regeneration on both sides, the joint
+    // slightly off the arc) it belongs to that arc
+    for w in lo.max(1)..(hi + 1).min(n - 2) {
+        let (prev, next) = (b.regime[w - 1], b.regime[w + 1]);
+        if on(w) || on(w + 1) || !bang(prev) || !bang(next) || b.regime[w] == prev || b.regime[w] == next {
+            continue;
+        }
+        if prev == next || !bang(b.regime[w]) {
+            b.regime[w] = prev;
         }
     }
     b.regime[n - 1] = b.regime[n - 2];
