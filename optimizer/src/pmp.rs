@@ -2126,9 +2126,11 @@ pub(crate) mod urban {
     /// regeneration at v_s = 35 km/h, solved one by one: ψ rebuilt by `pmp::regen` after its
     /// links — labels on partial arcs, bands on bang arcs, jumps only on a bound with the sign
     /// of 4.32. ~40 s in release (26 regenerative solves); run with `--ignored`. Measured:
-    /// 19 of 26 sections `solved`, all pass (10 solved and 1 failing before ψ was rebuilt over
-    /// whole sections). The 7 others are `approximate`: K(s) agrees with the DP, ψ of the
-    /// cost-chosen links does not close (issue 5).
+    /// 23 of 26 sections `solved`, all pass (10 solved and 1 failing before ψ was rebuilt over
+    /// whole sections). The 3 others are `approximate`: K(s) agrees with the DP, ψ of the
+    /// cost-chosen links does not close within the grid (a coast that meets a corner of K_l
+    /// or K_u one interval late and needs one interval of traction or friction there; a coast
+    /// with ψ within 3·10⁻³ of γ_r over 90 m) (issue 5).
     #[test]
     #[ignore = "slow (26 regenerative solves, ~40 s release); run with --ignored"]
     fn necessary_conditions_hold_on_every_solved_urban_delivery_section_with_regen() {
@@ -2148,7 +2150,7 @@ pub(crate) mod urban {
             }
         }
         println!("{solved} of 26 sections solved with regeneration; conditions fail on {failed:?}");
-        assert!(solved >= 19, "{solved} solved");
+        assert!(solved >= 23, "{solved} solved");
         assert!(failed.is_empty(), "necessary conditions fail on sections {failed:?}");
     }
 

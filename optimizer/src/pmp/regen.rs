@@ -80,7 +80,8 @@ pub(super) fn improve(sec: &Section, b: &mut Built) -> bool {
     let below = |w: usize, k: f64| (link_floor(sec, w) - k).max(0.0);
     let cost = |w: usize, ka: f64, kb: f64| {
         let x = interval(sec.c, sec.i0 + w, sec.i0 + w + 1, ka, kb, sec.force, sec.beta, sec.regen);
-        let excess = (x.ft - sec.force.max_tractive_force(x.kbar) - EXCESS_TOL_N).max(0.0);
+        let (_, ft_most) = limit_range(|k| sec.force.max_tractive_force(k), ka, kb, x.kbar);
+        let excess = (x.ft - ft_most - EXCESS_TOL_N).max(0.0);
         x.cost + EXCESS_PENALTY * (excess * (sec.s(w + 1) - sec.s(w)) + below(w, ka) + below(w + 1, kb))
     };
     let total = |k: &[f64]| (0..n - 1).map(|w| cost(w, k[w], k[w + 1])).sum::<f64>();
@@ -103,7 +104,9 @@ pub(super) fn improve(sec: &Section, b: &mut Built) -> bool {
     // a link that gains less than MIN_GAIN of the section's cost is within the grid's
     // resolution of the builder's extremal, which is kept with its closed ψ
     let c1 = total(&t);
-    if c1 >= c0 - MIN_GAIN * c0.abs().max(1.0) {
+    // (an approximate section has no closed ψ to keep: any gain counts)
+    let least = if b.status == SectionStatus::Solved { MIN_GAIN } else { 1e-9 };
+    if c1 >= c0 - least * c0.abs().max(1.0) {
         return false;
     }
     let changed: Vec<usize> = (0..n).filter(|&w| (t[w] - b.k[w]).abs() > 1e-9 * sec.path.k_hi[w].max(1.0)).collect();
@@ -135,21 +138,26 @@ pub(super) fn improve(sec: &Section, b: &mut Built) -> bool {
 /// K(s) is an extremal but whose ψ bookkeeping in the builder or the links is not — a coast
 /// that leaves K_u towards a braking arc, shot for a ψ = 1 anchor; a coast that grazes K_l
 /// inside a run; a junction interval labelled by ψ at its end — and gives a solved section
-/// regimes that agree with its forces. Sections infeasible (residual −1) are left alone;
-/// where the rebuild does not close, the builder's ψ and status stand.
+/// regimes that agree with its forces. Sections not feasible are left alone; where the
+/// rebuild does not close, the builder's ψ and status stand.
 pub(super) fn close_psi(sec: &Section, b: &mut Built) {
+    let n = sec.n();
+    // residual −1: the builder put K on K_l where full power fell below it; that K is feasible
+    // when full power there keeps within the tolerances (K_l built by full power)
     let open = match b.status {
         SectionStatus::Solved => true,
-        SectionStatus::Approximate { residual, .. } => residual != -1.0,
+        SectionStatus::Approximate { residual, .. } => residual != -1.0 || (0..n).all(|w| feasibility_gap(sec, &b.k, w) == 0.0),
         SectionStatus::Infeasible { .. } => false,
     };
     if !open {
         return;
     }
-    let n = sec.n();
     let mut whole = Built { k: b.k.clone(), psi: vec![f64::NAN; n], regime: b.regime.clone(), links: b.links, status: SectionStatus::Solved };
     relabel(sec, &mut whole, 0, n - 1);
-    if reconstruct_psi(sec, &mut whole, 0, n - 1).is_none() {
+    let r = reconstruct_psi(sec, &mut whole, 0, n - 1);
+    if std::env::var("PSI_TRACE").is_ok() { eprintln!("close_psi [{:.0}, {:.0}] builder {:?} whole {:?}", sec.s(0), sec.s(n - 1), b.status, r.map(|(x, w)| (x, sec.s(w), whole.regime[w], whole.regime[w.saturating_sub(1)]))); } // TRACE
+    if let Ok(f) = std::env::var("PSI_DUMP") { use std::io::Write; let mut o = std::fs::OpenOptions::new().append(true).create(true).open(f).unwrap(); for w in 0..n { let x = interval(sec.c, sec.i0 + w.min(n - 2), sec.i0 + w.min(n - 2) + 1, whole.k[w.min(n - 2)], whole.k[w.min(n - 2) + 1], sec.force, sec.beta, sec.regen); writeln!(o, "{},{},{},{},{:.5},{},{},{:.0},{:.0},{:.0},{:.0}", sec.s(w), whole.k[w], sec.path.k_lo[w], sec.path.k_hi[w], whole.psi[w], whole.regime[w].name(), bound_side(sec, whole.k[w], w), x.ft, x.fbr, x.fbl, sec.force.max_regen_force(x.kbar)).unwrap(); } } // TRACE
+    if r.is_none() {
         *b = whole;
     }
 }
@@ -235,6 +243,17 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
         if (h1 - l0).abs() < 1e-12 { l0 } else if (h0 - l1).abs() < 1e-12 { h0 } else { f64::NAN }
     };
     let kbar = |w: usize| 0.5 * (b.k[w] + b.k[w + 1]);
+    // on an interval that lies on a bound (both ends), the multiplier of (4.22) acts:
+    // dψ/ds = free rate + µ_u − µ_l with µ ≥ 0, so ψ may rise above the free solution forward
+    // on K_u and backward on K_l (and fall below it the other way); it is raised just enough
+    // to stay in the interval's band (ψ ≥ 1 on full power riding K_l)
+    let held = |w: usize, forward: bool, p: f64| {
+        let side = bound(w);
+        if side == 0.0 || bound(w + 1) != side || (side > 0.0) != forward {
+            return p;
+        }
+        p.max(band(b.regime[w]).0)
+    };
     // (4.22) along intervals u..v (Heun), forward from seg[0] or backward from seg[v - u]
     let fwd = |seg: &mut [f64], u: usize, from: usize, v: usize| {
         for w in from..v {
@@ -243,7 +262,7 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
             let p = seg[w - u];
             let k1 = psi_rate(sec, w, kbar(w), r, p);
             let k2 = psi_rate(sec, w, kbar(w), r, p + h * k1);
-            seg[w + 1 - u] = p + 0.5 * h * (k1 + k2);
+            seg[w + 1 - u] = held(w, true, p + 0.5 * h * (k1 + k2));
         }
     };
     let bwd = |seg: &mut [f64], u: usize, from: usize| {
@@ -253,7 +272,7 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
             let p = seg[w + 1 - u];
             let k1 = psi_rate(sec, w, kbar(w), r, p);
             let k2 = psi_rate(sec, w, kbar(w), r, p - h * k1);
-            seg[w - u] = p - 0.5 * h * (k1 + k2);
+            seg[w - u] = held(w, false, p - 0.5 * h * (k1 + k2));
         }
     };
     let mut x = 0;
@@ -395,21 +414,35 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
                 done[j] = true;
             }
         }
+        // where a switch or a closed end lies inside its grid interval is not resolved: ψ there
+        // is known only to the change of ψ over half an interval (steep within metres of a stop,
+        // ψ' ∝ K^(−3/2)); a mismatch within that is the grid's, not the extremal's
+        let resolved = |res: f64, p: f64, iv: usize| {
+            let h = sec.s(iv + 1) - sec.s(iv);
+            let slack = 0.5 * h * psi_rate(sec, iv, kbar(iv), b.regime[iv], p).abs();
+            if slack.is_finite() { res.signum() * (res.abs() - slack).max(0.0) } else { res }
+        };
         // checks: bands, switches, closed ends, jump signs (4.32) at the ends and the touches
         for w in a..e {
             let (l0, h0) = band(b.regime[w]);
             flag((psi[w] - h0).max(l0 - psi[w]).max(0.0), w);
-            // at a touch ψ may jump instead of crossing the threshold (4.32, checked below)
+            // at a touch ψ may jump instead of crossing the threshold (4.32, checked below), and
+            // so it may at a switch on a bound in the direction 4.32 allows there (down on K_l:
+            // full power to coasting riding K_l)
             if w > a && b.regime[w] != b.regime[w - 1] && !cuts.iter().any(|c| c.0 == w) {
                 let th = threshold(w);
-                flag(if th.is_finite() { psi[w] - th } else { 1.0 }, w);
+                let down = th.is_finite() && (th - band(b.regime[w - 1]).0).abs() < 1e-12;
+                let allowed = bound(w) != 0.0 && (bound(w) < 0.0) == down && th.is_finite();
+                if !allowed {
+                    flag(if th.is_finite() { resolved(psi[w] - th, psi[w], w) } else { 1.0 }, w);
+                }
             }
         }
         if let Some((l, side)) = left {
-            flag(jump_violation(l, psi[a], side), a);
+            flag(resolved(jump_violation(l, psi[a], side), psi[a], a), a);
         }
         if let Some((l, side)) = right {
-            flag(jump_violation(arrive[e], l, side), e);
+            flag(resolved(jump_violation(arrive[e], l, side), arrive[e], e - 1), e);
         }
         for &(t, side) in &cuts[1..pieces] {
             flag(jump_violation(arrive[t], psi[t], side), t);
@@ -464,11 +497,16 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
     // one arc `u` from (w0, k0) over t until it crosses t (from the side it leaves t on, or
     // `side` if given), leaves the corridor or runs out of the window of `we`: (samples after
     // w0 up to the rejoin point exclusive, the rejoin point, the arc's cost to it, closed)
-    let follow = |t: &[f64], we: usize, w0: usize, k0: f64, mut side: f64, u: &dyn Fn(f64) -> f64| -> (Vec<f64>, usize, f64, bool) {
+    // (`hold`: the arc holds that level once it reaches it, partial power or coasting held)
+    let follow = |t: &[f64], we: usize, w0: usize, k0: f64, mut side: f64, u: &dyn Fn(f64) -> f64, hold: Option<f64>| -> (Vec<f64>, usize, f64, bool) {
         let (mut k, mut c, mut w) = (k0, 0.0, w0);
         let mut path = Vec::new();
         while w + 1 < n && sec.s(w + 1) - sec.s(we) <= MAX_LINK_M {
-            let kn = integrate(sec, w, k, false, u).min(sec.path.k_hi[w + 1]);
+            let mut kn = integrate(sec, w, k, false, u);
+            if let Some(l) = hold {
+                kn = if k0 <= l { kn.min(l) } else { kn.max(l) };
+            }
+            let kn = kn.min(sec.path.k_hi[w + 1]);
             let d = kn - t[w + 1];
             let eps = 1e-9 * sec.path.k_hi[w + 1].max(1.0) + 1e-6;
             if side == 0.0 && d.abs() > eps {
@@ -500,9 +538,31 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         let coast = |_: f64| 0.0;
         let regen = |k: f64| -sec.force.max_regen_force(k);
         for u in [&full as &dyn Fn(f64) -> f64, &coast, &regen] {
-            let (path, end, c, closed) = follow(t, we, we, t[we], 0.0, u);
+            let (path, end, c, closed) = follow(t, we, we, t[we], 0.0, u, None);
             if closed && !path.is_empty() {
                 offer(pre[end] - pre[we] - c, path);
+            }
+        }
+        // ahead of a step of the anchor path (K_s of 4.25 where β changes between subsections,
+        // or a bound): full power up to the level of the step's plateau, or coasting down to
+        // it, then held there until the trajectory reaches it — the switch leaves the old
+        // anchor before the step, where ψ of (4.22) under the old β starts to move
+        let p = &sec.path.k_path;
+        let within = |w: usize| sec.s(w) - sec.s(we) <= MAX_LINK_M;
+        let step = (we + 1..n).take_while(|&w| within(w)).find(|&w| (p[w] - p[w - 1]).abs() > 1e-6 * p[w - 1].max(1.0));
+        if let Some(x) = step {
+            let up = p[x] > p[x - 1];
+            let mut y = x;
+            while y + 1 < n && within(y + 1) && (p[y + 1] - p[y]).abs() > 1e-6 * p[y].max(1.0) && (p[y + 1] > p[y]) == up {
+                y += 1;
+            }
+            let level = p[y];
+            if (level > t[we]) == up && (level - t[we]).abs() > 1e-6 * level.max(1.0) {
+                let u = if up { &full as &dyn Fn(f64) -> f64 } else { &coast };
+                let (path, end, c, closed) = follow(t, we, we, t[we], 0.0, u, Some(level));
+                if closed && !path.is_empty() {
+                    offer(pre[end] - pre[we] - c, path);
+                }
             }
         }
         // a run-up: full power ahead of a stretch the trajectory cannot take (K below K_l or
@@ -524,7 +584,7 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                 k = kn;
                 w += 1;
                 if w > last_bad && w % RUNUP_STRIDE == 0 {
-                    let (tail, end, cc, closed) = follow(t, we, w, k, 1.0, &coast);
+                    let (tail, end, cc, closed) = follow(t, we, w, k, 1.0, &coast, None);
                     if closed {
                         offer(pre[end] - pre[we] - c - cc, path.iter().chain(&tail).copied().collect());
                     }
@@ -571,21 +631,25 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
     }
 }
 
+/// The least and largest value of a force limit f(K) (P/v-shaped: F_t,max, F_br,max) over an
+/// interval from K_a to K_b with mean K̄: a control held at the limit all along has a mean
+/// between the two (K is monotone inside an interval), not necessarily f(K̄): f is convex in K
+/// where P/v binds, and at low speed K changes by a large fraction over one interval.
+fn limit_range(f: impl Fn(f64) -> f64, ka: f64, kb: f64, kbar: f64) -> (f64, f64) {
+    let v = [f(ka), f(kb), f(kbar)];
+    (v.iter().copied().fold(f64::INFINITY, f64::min), v.iter().copied().fold(0.0, f64::max))
+}
+
 /// Regimes of the intervals lo..hi from their mean controls.
 fn relabel(sec: &Section, b: &mut Built, lo: usize, hi: usize) {
     let n = sec.n();
     for w in lo..(hi + 1).min(n - 1) {
         let x = interval(sec.c, sec.i0 + w, sec.i0 + w + 1, b.k[w], b.k[w + 1], sec.force, sec.beta, sec.regen);
         let tol = 1e-3 * sec.force.f_t_max_n;
-        // a limit that depends on K (P/v) moves across the interval: a control held at it has
-        // a mean between the limit's least and largest value over the interval (K monotone
-        // inside it), not necessarily the limit at K̄
-        let range = |f: &dyn Fn(f64) -> f64| {
-            let v = [f(b.k[w]), f(b.k[w + 1]), f(x.kbar)];
-            (v.iter().cloned().fold(f64::INFINITY, f64::min), v.iter().cloned().fold(0.0, f64::max))
-        };
-        let (ft_least, _) = range(&|k| sec.force.max_tractive_force(k));
-        let (r_least, r_most) = if sec.regen { range(&|k| sec.force.max_regen_force(k)) } else { (0.0, 0.0) };
+        // a control held at a K-dependent limit (P/v) has a mean within the limit's range over
+        // the interval ([`limit_range`])
+        let (ft_least, _) = limit_range(|k| sec.force.max_tractive_force(k), b.k[w], b.k[w + 1], x.kbar);
+        let (r_least, r_most) = if sec.regen { limit_range(|k| sec.force.max_regen_force(k), b.k[w], b.k[w + 1], x.kbar) } else { (0.0, 0.0) };
         let brake = -(x.fbr + x.fbl);
         b.regime[w] = if x.ft > tol {
             if x.ft >= ft_least - tol { Regime::FullPower } else { Regime::PartialPower }
@@ -635,6 +699,15 @@ fn relabel(sec: &Section, b: &mut Built, lo: usize, hi: usize) {
         }
         if prev == next || !bang(b.regime[w]) {
             b.regime[w] = prev;
+        }
+    }
+    // two links of the same bang arc can also leave two intervals between them (where the
+    // first meets the trajectory and where the second leaves it)
+    for w in lo.max(1)..(hi + 1).min(n - 3) {
+        let (prev, next) = (b.regime[w - 1], b.regime[w + 2]);
+        if prev == next && bang(prev) && b.regime[w] != prev && b.regime[w + 1] != prev && !(w..w + 3).any(on) {
+            b.regime[w] = prev;
+            b.regime[w + 1] = prev;
         }
     }
     b.regime[n - 1] = b.regime[n - 2];
