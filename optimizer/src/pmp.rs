@@ -1601,6 +1601,11 @@ pub fn solve(corridor: &Corridor, force: &ForceModel, settings: &PmpSettings) ->
         let mut built = solve_section(&sec);
         regen::improve(&sec, &mut built);
         regen::close_psi(&sec, &mut built);
+        if built.status == SectionStatus::Solved {
+            if let Some((residual, w)) = regen::verify(&sec, &built) {
+                built.status = SectionStatus::Approximate { at_s_m: sec.s(w), residual };
+            }
+        }
         k[i0..=i1].copy_from_slice(&built.k);
         psi[i0..=i1].copy_from_slice(&built.psi);
         regime[i0..=i1].copy_from_slice(&built.regime);
@@ -1990,10 +1995,15 @@ pub(crate) mod urban {
     use crate::force::ForceModel;
 
     pub(crate) fn urban_corridor(dv: f64, ns: f64) -> (Corridor, ForceModel) {
+        cycle_corridor("UrbanDelivery", dv, ns)
+    }
+
+    /// The chapter 4 corridor of a VECTO cycle of `sample-data/cycles/vecto` (thesis-ch4 truck).
+    pub(crate) fn cycle_corridor(name: &str, dv: f64, ns: f64) -> (Corridor, ForceModel) {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
         let table = crate::stats::sample_decel_table();
         let force = crate::vehicle::Vehicle::load("thesis-ch4").unwrap().force;
-        let cycle = ReferenceCycle::from_vdri_file(&root.join("sample-data/cycles/vecto/UrbanDelivery.vdri")).unwrap();
+        let cycle = ReferenceCycle::from_vdri_file(&root.join(format!("sample-data/cycles/vecto/{name}.vdri"))).unwrap();
         let c = build_corridor(&cycle, &table, &force, &CorridorSettings::chapter4(dv, ns).unwrap()).unwrap().corridor;
         (c, force)
     }
@@ -2073,6 +2083,30 @@ pub(crate) mod urban {
         let down = (at(6440.0)..at(6550.0)).find(|&i| p.psi[i] - p.psi[i - 1] < -0.5).expect("a negative jump before the last braking arc");
         let kl = force.kinetic_energy(part.v_lo_mps[down]);
         assert!((p.k_j[down] - kl).abs() < 2e-3 * kl, "the jump at {} m is on K_l", part.s_m[down]);
+    }
+
+    /// A 15 m crawl section of VECTO Municipal Utility (section 8 of its (4 km/h, 1) corridor, v_ref
+    /// 10 km/h, β of 35 km/h): the builder accelerated to K_u and braked it all away and called
+    /// the section `solved` with ψ jumping down onto K_u — a cost 2.3 times the direct
+    /// reference's. A `solved` section is now held to the necessary conditions
+    /// (`pmp::regen::verify`); this one fails them, goes through the linking and ends within
+    /// 2 % of the DP's cost (measured 1.08 %: the switch from full power can only sit on one
+    /// of the section's 15 grid points, the DP's control inside the interval between two).
+    #[test]
+    fn a_solved_crawl_section_is_held_to_the_necessary_conditions() {
+        use crate::energy_dp::{self, EnergyDpSettings};
+        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
+        let (c, force) = cycle_corridor("MunicipalUtility", 4.0, 1.0);
+        let part = c.sections(8, 8);
+        assert!(part.s_m[part.len() - 1] - part.s_m[0] < 20.0, "a crawl section");
+        let beta = Beta::Constant(force.beta_for_speed(35.0 / 3.6));
+        let p = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), false)).unwrap();
+        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta.clone(), false)).unwrap();
+        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
+        assert!(rel.abs() < 0.02, "PMP cost {} against DP {} ({:+.2} %)", p.totals.cost_j, d.totals.cost_j, 100.0 * rel);
+        if p.sections[0].status == SectionStatus::Solved {
+            crate::pmp::tests::check_necessary_conditions(&part, &force, &beta, &p, false);
+        }
     }
 
     /// A full-power arc that enters K_l above K_s (where (4.22) gives ψ' > 0 at ψ = 1) ends with a
@@ -2246,8 +2280,9 @@ pub(crate) mod urban {
         assert!(dt.abs() < 0.002, "trip time {:+.3} %", 100.0 * dt);
     }
 
-    /// Debug harness: PMP against the DP per section on Urban Delivery (env DV, NS, VS km/h,
-    /// REGEN, BENCH, FIRST/LAST sections, DPDV, DUMP=file.csv, PMP_TRACE):
+    /// Debug harness: PMP against the DP per section on Urban Delivery (env CYCLE = another
+    /// VECTO cycle's name, DV, NS, VS km/h, REGEN, BENCH, FIRST/LAST sections, DPDV,
+    /// DUMP=file.csv, PMP_TRACE):
     /// `cargo test -p corridor-optimizer --lib urban::debug_sections -- --ignored --nocapture`.
     #[test]
     #[ignore = "debug harness"]
@@ -2258,7 +2293,8 @@ pub(crate) mod urban {
         let ns: f64 = std::env::var("NS").ok().and_then(|x| x.parse().ok()).unwrap_or(1.0);
         let vs: f64 = std::env::var("VS").ok().and_then(|x| x.parse().ok()).unwrap_or(35.0);
         let regen = std::env::var("REGEN").is_ok();
-        let (c, force) = urban_corridor(dv, ns);
+        let name = std::env::var("CYCLE").unwrap_or_else(|_| "UrbanDelivery".into());
+        let (c, force) = cycle_corridor(&name, dv, ns);
         let c = match (std::env::var("FIRST").ok().and_then(|x| x.parse().ok()), std::env::var("LAST").ok().and_then(|x| x.parse().ok())) {
             (Some(a), Some(b)) => c.sections(a, b),
             _ => c,
@@ -2267,7 +2303,7 @@ pub(crate) mod urban {
         let t0 = std::time::Instant::now();
         let p = pmp::solve(&c, &force, &PmpSettings::new(beta.clone(), regen)).unwrap();
         let tp = t0.elapsed().as_secs_f64();
-        let cache = format!("/tmp/pmp-dpcache-{dv}-{ns}-{vs}-{regen}-{}-{:?}-{:?}-{}.txt", std::env::var("BENCH").is_ok(), std::env::var("FIRST").ok(), std::env::var("LAST").ok(), std::env::var("DPDV").unwrap_or_default());
+        let cache = format!("/tmp/pmp-dpcache-{name}-{dv}-{ns}-{vs}-{regen}-{}-{:?}-{:?}-{}.txt", std::env::var("BENCH").is_ok(), std::env::var("FIRST").ok(), std::env::var("LAST").ok(), std::env::var("DPDV").unwrap_or_default());
         let dpdv: f64 = std::env::var("DPDV").ok().and_then(|x| x.parse().ok()).unwrap_or(0.01);
         // DPCACHE=1 keeps the DP's K(s) in /tmp between runs of this harness
         let use_cache = std::env::var("DPCACHE").is_ok();

@@ -20,7 +20,14 @@
 //! from a coast (ψ crossing γ_r) that leaves an anchor or a bound at its exit point. That exit
 //! point is found by linking: every point of the section's trajectory is tried as the start of
 //! a coast (kept below K_u) that ends where it meets the trajectory again, and the cheapest
-//! such link (4.12) is taken, repeatedly, until none lowers the cost. The DP of
+//! such link (4.12) is taken, repeatedly, until none lowers the cost. Ahead of a step of the
+//! anchor path (K_s changes with β between the benchmark's subsections, or a bound steps) a
+//! link of full power up to the step's plateau (or a coast down to it), held there until the
+//! trajectory reaches it, lets the switch leave the old anchor before the step, where ψ of
+//! (4.22) under the old β starts to move; without it the builder starts the change at the step
+//! and ψ arrives at the new plateau off its label (benchmark corridor: 14 → 6 sections
+//! `approximate`). The same linking runs without regeneration on every section the builder
+//! leaves `approximate`. The DP of
 //! [`crate::energy_dp`] finds the same structure on Urban Delivery: full regeneration down to
 //! K_l where v_lo steepens, friction along K_l, full regeneration again into the stop.
 
@@ -96,16 +103,18 @@ pub(super) fn improve(sec: &Section, b: &mut Built) -> bool {
     // and is kept: the linking is for what the builder left open (measured on Urban Delivery
     // without regeneration at β of 40 km/h: linking all sections lowered one solved section's
     // cost by 1.1 kJ, 0.016 %, and made the whole-cycle solve 1.5× slower)
+    // (a builder's `solved` that fails the necessary conditions is not kept as it is)
     let clipped = t.iter().zip(&b.k).any(|(a, c)| a != c);
-    if b.status == SectionStatus::Solved && !clipped {
+    let trusted = b.status == SectionStatus::Solved && verify(sec, b).is_none();
+    if trusted && !clipped {
         return false;
     }
     local_links(sec, &mut t, &cost);
     // a link that gains less than MIN_GAIN of the section's cost is within the grid's
     // resolution of the builder's extremal, which is kept with its closed ψ
     let c1 = total(&t);
-    // (an approximate section has no closed ψ to keep: any gain counts)
-    let least = if b.status == SectionStatus::Solved { MIN_GAIN } else { 1e-9 };
+    // (a section without a closed ψ has none to keep: any gain counts)
+    let least = if trusted { MIN_GAIN } else { 1e-9 };
     if c1 >= c0 - least * c0.abs().max(1.0) {
         return false;
     }
@@ -154,10 +163,7 @@ pub(super) fn close_psi(sec: &Section, b: &mut Built) {
     }
     let mut whole = Built { k: b.k.clone(), psi: vec![f64::NAN; n], regime: b.regime.clone(), links: b.links, status: SectionStatus::Solved };
     relabel(sec, &mut whole, 0, n - 1);
-    let r = reconstruct_psi(sec, &mut whole, 0, n - 1);
-    if std::env::var("PSI_TRACE").is_ok() { eprintln!("close_psi [{:.0}, {:.0}] builder {:?} whole {:?}", sec.s(0), sec.s(n - 1), b.status, r.map(|(x, w)| (x, sec.s(w), whole.regime[w], whole.regime[w.saturating_sub(1)]))); } // TRACE
-    if let Ok(f) = std::env::var("PSI_DUMP") { use std::io::Write; let mut o = std::fs::OpenOptions::new().append(true).create(true).open(f).unwrap(); for w in 0..n { let x = interval(sec.c, sec.i0 + w.min(n - 2), sec.i0 + w.min(n - 2) + 1, whole.k[w.min(n - 2)], whole.k[w.min(n - 2) + 1], sec.force, sec.beta, sec.regen); writeln!(o, "{},{},{},{},{:.5},{},{},{:.0},{:.0},{:.0},{:.0}", sec.s(w), whole.k[w], sec.path.k_lo[w], sec.path.k_hi[w], whole.psi[w], whole.regime[w].name(), bound_side(sec, whole.k[w], w), x.ft, x.fbr, x.fbl, sec.force.max_regen_force(x.kbar)).unwrap(); } } // TRACE
-    if r.is_none() {
+    if reconstruct_psi(sec, &mut whole, 0, n - 1).is_none() {
         *b = whole;
     }
 }
@@ -449,6 +455,70 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
         }
         for w in a..e {
             b.psi[w] = psi[w];
+        }
+    }
+    worst
+}
+
+/// The necessary conditions on a section's final K, ψ and regimes, whoever wrote them: ψ at the
+/// label on partial arcs, in its band on bang arcs (within [`PSI_TOL`] and half an interval's
+/// change of ψ), and every change of ψ
+/// over an interval that is not the one (4.22) gives there (beyond 0.02) on a bound point with
+/// the sign of 4.32. Inside full-power runs and below 1 m/s (ψ' ∝ K^(−3/2) near a stop, where one
+/// step of the check cannot follow (4.22)) changes are not judged. Returns the worst violation
+/// and where; used to hold a section the builder calls `solved` to that claim.
+pub(super) fn verify(sec: &Section, b: &Built) -> Option<(f64, usize)> {
+    let n = sec.n();
+    let gamma = if sec.regen { sec.force.gamma_r } else { 0.0 };
+    let mut worst: Option<(f64, usize)> = None;
+    let mut flag = |res: f64, w: usize| {
+        if res.abs() > PSI_TOL && worst.is_none_or(|(r, _)| res.abs() > r.abs()) {
+            worst = Some((res, w));
+        }
+    };
+    for w in 0..n - 1 {
+        let p = b.psi[w];
+        // a bang arc's band to within the change of ψ over half the interval (where a switch or
+        // a closed end inside it lies is not resolved, `reconstruct_psi`)
+        let (h, kbar) = (sec.s(w + 1) - sec.s(w), 0.5 * (b.k[w] + b.k[w + 1]));
+        let slack = |r: Regime| (0.5 * h * psi_rate(sec, w, kbar, r, p).abs()).min(1.0);
+        let out = |x: f64, r: Regime| (x - slack(r)).max(0.0);
+        match b.regime[w] {
+            Regime::PartialPower => flag(p - 1.0, w),
+            Regime::PartialRegen => flag(p - gamma, w),
+            Regime::PartialBraking => flag(p, w),
+            r @ Regime::FullPower => flag(out(1.0 - p, r), w),
+            r @ Regime::Coasting => flag(out(p - 1.0, r) + out(gamma - p, r), w),
+            r @ Regime::FullRegen => flag(out(p - gamma, r) + out(-p, r), w),
+            r @ Regime::FullBraking => flag(out(p, r), w),
+        }
+        if !p.is_finite() {
+            flag(1.0, w);
+        }
+    }
+    let slow = sec.force.kinetic_energy(1.0);
+    for w in 1..n - 1 {
+        let (r0, r1) = (b.regime[w - 1], b.regime[w]);
+        if (r0 == Regime::FullPower && r1 == Regime::FullPower) || b.k[w] < slow || b.k[w - 1] < slow {
+            continue;
+        }
+        let step = match r0 {
+            Regime::FullPower | Regime::Coasting | Regime::FullRegen | Regime::FullBraking => {
+                let h = sec.s(w) - sec.s(w - 1);
+                let kbar = 0.5 * (b.k[w - 1] + b.k[w]);
+                let k1 = psi_rate(sec, w - 1, kbar, r0, b.psi[w - 1]);
+                0.5 * h * (k1 + psi_rate(sec, w - 1, kbar, r0, b.psi[w - 1] + h * k1))
+            }
+            _ => 0.0,
+        };
+        let jump = b.psi[w] - b.psi[w - 1];
+        if (jump - step).abs() <= 0.02 {
+            continue;
+        }
+        let side = [bound_side(sec, b.k[w], w), bound_side(sec, b.k[w - 1], w - 1)];
+        let allowed = side.iter().any(|&x| x != 0.0 && x * jump > 0.0);
+        if !allowed {
+            flag(jump, w);
         }
     }
     worst
