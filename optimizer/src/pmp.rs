@@ -101,11 +101,17 @@
 //!   (4.22) along runs of bang arcs split where they touch a bound, jumps only on a bound with
 //!   the sign of 4.32; kept when it closes. This closes what the builder's bookkeeping left
 //!   open (a coast leaving K_u towards a braking arc, shot for a ψ = 1 anchor; a coast grazing
-//!   K_l inside a run). Without regeneration, on the whole Urban Delivery cycle at (4 km/h, 1)
-//!   25 of 26 sections are then `solved` at β of 35 and of 40 km/h (18–19 before); with
-//!   regeneration 19 of 26 at 35 km/h (10 before). The approximate ones agree with
+//!   K_l inside a run).
+//! * **`solved` is checked.** A section is `solved` only if its final K, ψ and regimes pass the
+//!   necessary conditions (`pmp::regen::verify`: labels, bands, and every change of ψ that
+//!   (4.22) does not give on a bound point with the sign of 4.32); a builder's `solved` that
+//!   fails them is linked like an open section and reported `approximate` if it still fails.
+//!   (On VECTO Municipal Utility 15 m crawl sections were "solved" at 2.3 times the direct
+//!   reference's cost.) On the whole Urban Delivery cycle at (4 km/h, 1) every section is then
+//!   `solved` at β of 40 km/h and 25 of 26 at 35 km/h (18–19 before session 5); with
+//!   regeneration 22 of 26 at 35 km/h (10 before). The approximate ones agree with
 //!   [`crate::energy_dp`] section by section in cost to 0.1 % (without regeneration) and 0.5 %
-//!   (with) (README, "Energy-optimal speed by PMP").
+//!   (with); what they are is listed in the README ("Why sections end `approximate`").
 //!
 //! Totals are computed from the K(s) samples on the corridor grid by [`evaluate`]: per interval
 //! the mean control u = ΔK/Δs − F_env(K̄), split into traction, regeneration and friction braking,
@@ -2126,8 +2132,8 @@ pub(crate) mod urban {
 
     /// The necessary conditions on every section of the (4 km/h, 1) corridor, solved one by one
     /// at v_s = 35 and 40 km/h: every section but one per β must be `solved` (ψ closed), and
-    /// every solved one must pass [`tests::check_necessary_conditions`]. Measured: 25 of 26
-    /// solved at each β, all pass. ~30 s in debug (52 solves); run with `--ignored`. Before ψ
+    /// every solved one must pass [`tests::check_necessary_conditions`]. Measured: 26 of 26
+    /// solved at 40 km/h, 25 at 35 km/h, all pass. ~30 s in debug (52 solves); run with `--ignored`. Before ψ
     /// was rebuilt over whole sections (`pmp::regen::close_psi`) 18–19 were solved and 1 of 37
     /// failed the check: a steep change of ψ 2 m before a stop that the check took for a jump
     /// (it now also accepts a step that (4.22) itself gives over the interval).
@@ -2160,11 +2166,11 @@ pub(crate) mod urban {
     /// regeneration at v_s = 35 km/h, solved one by one: ψ rebuilt by `pmp::regen` after its
     /// links — labels on partial arcs, bands on bang arcs, jumps only on a bound with the sign
     /// of 4.32. ~40 s in release (26 regenerative solves); run with `--ignored`. Measured:
-    /// 23 of 26 sections `solved`, all pass (10 solved and 1 failing before ψ was rebuilt over
-    /// whole sections). The 3 others are `approximate`: K(s) agrees with the DP, ψ of the
-    /// cost-chosen links does not close within the grid (a coast that meets a corner of K_l
-    /// or K_u one interval late and needs one interval of traction or friction there; a coast
-    /// with ψ within 3·10⁻³ of γ_r over 90 m) (issue 5).
+    /// 22 of 26 sections `solved`, all pass (10 solved and 1 failing before ψ was rebuilt over
+    /// whole sections). The 4 others are `approximate`: K(s) agrees with the DP, ψ does not
+    /// close within the grid (a coast that meets a corner of K_l or K_u one interval late and
+    /// needs one interval of traction or friction there; a coast with ψ within 3·10⁻³ of γ_r
+    /// over 90 m; ψ on the last interval before a stop) (issue 5, README).
     #[test]
     #[ignore = "slow (26 regenerative solves, ~40 s release); run with --ignored"]
     fn necessary_conditions_hold_on_every_solved_urban_delivery_section_with_regen() {
@@ -2184,7 +2190,7 @@ pub(crate) mod urban {
             }
         }
         println!("{solved} of 26 sections solved with regeneration; conditions fail on {failed:?}");
-        assert!(solved >= 23, "{solved} solved");
+        assert!(solved >= 22, "{solved} solved");
         assert!(failed.is_empty(), "necessary conditions fail on sections {failed:?}");
     }
 

@@ -451,7 +451,8 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
             flag(resolved(jump_violation(arrive[e], l, side), arrive[e], e - 1), e);
         }
         for &(t, side) in &cuts[1..pieces] {
-            flag(jump_violation(arrive[t], psi[t], side), t);
+            // (a touch on the grid is as unresolved as a switch: the closest point stands for it)
+            flag(resolved(jump_violation(arrive[t], psi[t], side), psi[t], t), t);
         }
         for w in a..e {
             b.psi[w] = psi[w];
