@@ -291,8 +291,16 @@ pub fn savings_frame(rows: &[StudyRow], force: &ForceModel) -> anyhow::Result<Da
         "status" => rows.iter().map(|r| r.status.clone()).collect::<Vec<_>>(),
         "solve_time_s" => col(&|r| r.solve_time_s),
         "sweep_runs" => rows.iter().map(|r| r.sweep.len() as u32).collect::<Vec<_>>(),
+        // of the sweep's run closest to the benchmark's trip time (the one whose trajectory is written)
+        "sections" => rows.iter().map(|r| r.closest.sections.len() as u32).collect::<Vec<_>>(),
+        "sections_solved" => rows.iter().map(|r| solved_sections(&r.closest)).collect::<Vec<_>>(),
     )?;
     Ok(df)
+}
+
+/// Sections of a solve whose ψ closed and whose necessary conditions hold (`solved`).
+fn solved_sections(sol: &PmpSolution) -> u32 {
+    sol.sections.iter().filter(|x| x.status == pmp::SectionStatus::Solved).count() as u32
 }
 
 /// The Markdown report.
@@ -304,7 +312,7 @@ pub fn savings_markdown(rows: &[StudyRow], force: &ForceModel, cycle_name: &str)
         "# PMP corridor study (thesis 4.5.1) on `{cycle_name}`\n\nBenchmark: corridor v∆ = 1 km/h, nΣ = 0.5, β per subsection from v_ref (4.14), no regeneration: \
 net energy {:.2} MJ, driving time {:.1} s. Every other corridor: β swept and energy interpolated to the benchmark's trip time (fig. 4.2). \
 Losses are normalised by the benchmark's net energy (figs. 4.3, 4.4). Thesis (Trosa cycle, no regeneration): 6.6 % at (4 km/h, 1).\n\n\
-| v∆ km/h | nΣ | regen | energy in % | regen MJ | net MJ | trip s | v_s km/h | savings % | air % | rolling % | braking % | status | solve s |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+| v∆ km/h | nΣ | regen | energy in % | regen MJ | net MJ | trip s | v_s km/h | savings % | air % | rolling % | braking % | status | sections solved | solve s |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
         e_b / 1e6,
         t_b
     );
@@ -312,7 +320,7 @@ Losses are normalised by the benchmark's net energy (figs. 4.3, 4.4). Thesis (Tr
         let p = &r.at_bench;
         let vs = if p.beta.is_finite() { format!("{:.1}", 3.6 * (p.beta / rho_a_cd).cbrt()) } else { "v_ref".into() };
         s.push_str(&format!(
-            "| {}{} | {} | {} | {:.1} | {:.2} | {:.3} | {:.1} | {} | {:.2} | {:.1} | {:.1} | {:.1} | {} | {:.2} |\n",
+            "| {}{} | {} | {} | {:.1} | {:.2} | {:.3} | {:.1} | {} | {:.2} | {:.1} | {:.1} | {:.1} | {} | {}/{} | {:.2} |\n",
             r.dv_kmh,
             if r.benchmark { " (benchmark)" } else { "" },
             r.nsigma,
@@ -327,6 +335,8 @@ Losses are normalised by the benchmark's net energy (figs. 4.3, 4.4). Thesis (Tr
             100.0 * p.loss_roll_j / e_b,
             100.0 * p.loss_brake_j / e_b,
             r.status,
+            solved_sections(&r.closest),
+            r.closest.sections.len(),
             r.solve_time_s
         ));
     }
