@@ -343,8 +343,8 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
         let pieces = cuts.len() - 1;
         let end_of = |j: usize, psi: &[f64], arrive: &[f64]| {
             // (neighbour ψ, side) at the piece's left and right ends; NaN when not yet known
-            let l = if j == 0 { left.map(|(l, s)| (l, s)) } else { Some((arrive[cuts[j].0], cuts[j].1)) };
-            let r = if j + 1 == pieces { right.map(|(l, s)| (l, s)) } else { Some((psi[cuts[j + 1].0], cuts[j + 1].1)) };
+            let l = if j == 0 { left } else { Some((arrive[cuts[j].0], cuts[j].1)) };
+            let r = if j + 1 == pieces { right } else { Some((psi[cuts[j + 1].0], cuts[j + 1].1)) };
             (l, r)
         };
         let mut done = vec![false; pieces];
@@ -408,7 +408,8 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
                             if let Some((nb, side)) = re.filter(|x| x.0.is_finite()) {
                                 worst_c = worst_c.max(jump_violation(seg[v - u], nb, side).abs());
                             }
-                            if !(worst_c >= best.0) {
+                            // (a NaN violation is never the best; the first candidate stands then)
+                            if worst_c < best.0 || best.1 .1.is_nan() {
                                 best = (worst_c, c);
                             }
                         }
@@ -431,7 +432,7 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
         // checks: bands, switches, closed ends, jump signs (4.32) at the ends and the touches
         for w in a..e {
             let (l0, h0) = band(b.regime[w]);
-            flag((psi[w] - h0).max(l0 - psi[w]).max(0.0), w);
+            flag(if psi[w].is_finite() { (psi[w] - h0).max(l0 - psi[w]).max(0.0) } else { 1.0 }, w);
             // at a touch ψ may jump instead of crossing the threshold (4.32, checked below), and
             // so it may at a switch on a bound in the direction 4.32 allows there (down on K_l:
             // full power to coasting riding K_l)
@@ -454,9 +455,7 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
             // (a touch on the grid is as unresolved as a switch: the closest point stands for it)
             flag(resolved(jump_violation(arrive[t], psi[t], side), psi[t], t), t);
         }
-        for w in a..e {
-            b.psi[w] = psi[w];
-        }
+        b.psi[a..e].copy_from_slice(&psi[a..e]);
     }
     worst
 }
