@@ -1607,11 +1607,6 @@ pub fn solve(corridor: &Corridor, force: &ForceModel, settings: &PmpSettings) ->
         let mut built = solve_section(&sec);
         regen::improve(&sec, &mut built);
         regen::close_psi(&sec, &mut built);
-        if built.status == SectionStatus::Solved {
-            if let Some((residual, w)) = regen::verify(&sec, &built) {
-                built.status = SectionStatus::Approximate { at_s_m: sec.s(w), residual };
-            }
-        }
         k[i0..=i1].copy_from_slice(&built.k);
         psi[i0..=i1].copy_from_slice(&built.psi);
         regime[i0..=i1].copy_from_slice(&built.regime);
@@ -2131,9 +2126,9 @@ pub(crate) mod urban {
     }
 
     /// The necessary conditions on every section of the (4 km/h, 1) corridor, solved one by one
-    /// at v_s = 35 and 40 km/h: every section but one per β must be `solved` (ψ closed), and
-    /// every solved one must pass [`tests::check_necessary_conditions`]. Measured: 26 of 26
-    /// solved at 40 km/h, 25 at 35 km/h, all pass. ~30 s in debug (52 solves); run with `--ignored`. Before ψ
+    /// at v_s = 35 and 40 km/h: at most one section per β may be `approximate`, and every solved
+    /// one must pass [`tests::check_necessary_conditions`]. Measured: 26 of 26 solved at 40
+    /// km/h, 25 at 35 km/h, all pass. ~30 s in debug (52 solves); run with `--ignored`. Before ψ
     /// was rebuilt over whole sections (`pmp::regen::close_psi`) 18–19 were solved and 1 of 37
     /// failed the check: a steep change of ψ 2 m before a stop that the check took for a jump
     /// (it now also accepts a step that (4.22) itself gives over the interval).

@@ -148,7 +148,8 @@ pub(super) fn improve(sec: &Section, b: &mut Built) -> bool {
 /// that leaves K_u towards a braking arc, shot for a ψ = 1 anchor; a coast that grazes K_l
 /// inside a run; a junction interval labelled by ψ at its end — and gives a solved section
 /// regimes that agree with its forces. Sections not feasible are left alone; where the
-/// rebuild does not close, the builder's ψ and status stand.
+/// rebuild does not close, the builder's ψ and status stand. Last, a section still `solved`
+/// is held to the necessary conditions ([`verify`]) and reported `approximate` where it fails.
 pub(super) fn close_psi(sec: &Section, b: &mut Built) {
     let n = sec.n();
     // residual −1: the builder put K on K_l where full power fell below it; that K is feasible
@@ -165,6 +166,11 @@ pub(super) fn close_psi(sec: &Section, b: &mut Built) {
     relabel(sec, &mut whole, 0, n - 1);
     if reconstruct_psi(sec, &mut whole, 0, n - 1).is_none() {
         *b = whole;
+    }
+    if b.status == SectionStatus::Solved {
+        if let Some((residual, w)) = verify(sec, b) {
+            b.status = SectionStatus::Approximate { at_s_m: sec.s(w), residual };
+        }
     }
 }
 
@@ -205,6 +211,48 @@ fn link_floor(sec: &Section, w: usize) -> f64 {
     sec.path.k_lo[w] * (1.0 - 1e-6) - 1.0
 }
 
+/// ψ on a partial arc (4.3.2): 1 for partial power, γ_r for partial regeneration, 0 for
+/// partial braking; `None` on a bang arc.
+fn psi_label(sec: &Section, r: Regime) -> Option<f64> {
+    match r {
+        Regime::PartialPower => Some(1.0),
+        Regime::PartialRegen => Some(if sec.regen { sec.force.gamma_r } else { 0.0 }),
+        Regime::PartialBraking => Some(0.0),
+        _ => None,
+    }
+}
+
+/// The band of ψ in which the bang regime `r` maximises H (4.3.2).
+fn psi_band(sec: &Section, r: Regime) -> (f64, f64) {
+    let gamma = if sec.regen { sec.force.gamma_r } else { 0.0 };
+    match r {
+        Regime::FullPower => (1.0, f64::INFINITY),
+        Regime::Coasting => (gamma, 1.0),
+        Regime::FullRegen => (0.0, gamma),
+        _ => (f64::NEG_INFINITY, 0.0),
+    }
+}
+
+/// How far ψ = p lies outside the band of the bang regime `r` (0 inside it).
+fn outside_band(sec: &Section, r: Regime, p: f64) -> f64 {
+    let (lo, hi) = psi_band(sec, r);
+    (p - hi).max(lo - p).max(0.0)
+}
+
+/// The change of ψ by (4.22) over a step h (negative: backward) on interval w at K̄ in the bang
+/// regime `r` from ψ = p (Heun).
+fn adjoint_step(sec: &Section, w: usize, kbar: f64, r: Regime, p: f64, h: f64) -> f64 {
+    let k1 = psi_rate(sec, w, kbar, r, p);
+    0.5 * h * (k1 + psi_rate(sec, w, kbar, r, p + h * k1))
+}
+
+/// Keeps the worst violation beyond [`PSI_TOL`] and where it is.
+fn keep_worst(worst: &mut Option<(f64, usize)>, res: f64, w: usize) {
+    if res.abs() > PSI_TOL && worst.is_none_or(|(r, _)| res.abs() > r.abs()) {
+        *worst = Some((res, w));
+    }
+}
+
 /// ψ on the intervals `lo..hi` (and the runs of bang arcs reaching into them) after linking:
 /// on partial arcs the label of the regime (1, γ_r, 0); along a run of bang arcs (full power,
 /// coasting, full regeneration, full braking) the solution of (4.22). A run is split where it
@@ -217,27 +265,12 @@ fn link_floor(sec: &Section, w: usize) -> f64 {
 /// switch threshold, the other closed end or the sign of a jump) and where.
 fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option<(f64, usize)> {
     let n = sec.n();
-    let gamma = if sec.regen { sec.force.gamma_r } else { 0.0 };
-    let label = |r: Regime| match r {
-        Regime::PartialPower => Some(1.0),
-        Regime::PartialRegen => Some(gamma),
-        Regime::PartialBraking => Some(0.0),
-        _ => None,
-    };
-    let band = |r: Regime| match r {
-        Regime::FullPower => (1.0, f64::INFINITY),
-        Regime::Coasting => (gamma, 1.0),
-        Regime::FullRegen => (0.0, gamma),
-        _ => (f64::NEG_INFINITY, 0.0),
-    };
+    let label = |r: Regime| psi_label(sec, r);
+    let band = |r: Regime| psi_band(sec, r);
     let bound = |w: usize| bound_side(sec, b.k[w], w);
     let gap = |w: usize| if bound(w) > 0.0 { (b.k[w] - sec.path.k_hi[w]).abs() } else { (b.k[w] - sec.path.k_lo[w]).abs() };
     let mut worst: Option<(f64, usize)> = None;
-    let mut flag = |res: f64, w: usize| {
-        if res.abs() > PSI_TOL && worst.is_none_or(|(r, _)| res.abs() > r.abs()) {
-            worst = Some((res, w));
-        }
-    };
+    let mut flag = |res: f64, w: usize| keep_worst(&mut worst, res, w);
     // the violation of a jump from ψ⁻ to ψ⁺ at a point on bound `side` (0: no jump allowed)
     let jump_violation = |before: f64, after: f64, side: f64| {
         let jump = after - before;
@@ -263,22 +296,14 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
     // (4.22) along intervals u..v (Heun), forward from seg[0] or backward from seg[v - u]
     let fwd = |seg: &mut [f64], u: usize, from: usize, v: usize| {
         for w in from..v {
-            let h = sec.s(w + 1) - sec.s(w);
-            let r = b.regime[w];
             let p = seg[w - u];
-            let k1 = psi_rate(sec, w, kbar(w), r, p);
-            let k2 = psi_rate(sec, w, kbar(w), r, p + h * k1);
-            seg[w + 1 - u] = held(w, true, p + 0.5 * h * (k1 + k2));
+            seg[w + 1 - u] = held(w, true, p + adjoint_step(sec, w, kbar(w), b.regime[w], p, sec.s(w + 1) - sec.s(w)));
         }
     };
     let bwd = |seg: &mut [f64], u: usize, from: usize| {
         for w in (u..from).rev() {
-            let h = sec.s(w + 1) - sec.s(w);
-            let r = b.regime[w];
             let p = seg[w + 1 - u];
-            let k1 = psi_rate(sec, w, kbar(w), r, p);
-            let k2 = psi_rate(sec, w, kbar(w), r, p - h * k1);
-            seg[w - u] = held(w, false, p - 0.5 * h * (k1 + k2));
+            seg[w - u] = held(w, false, p + adjoint_step(sec, w, kbar(w), b.regime[w], p, sec.s(w) - sec.s(w + 1)));
         }
     };
     let mut x = 0;
@@ -399,8 +424,7 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
                             solve(&mut seg, c);
                             let mut worst_c = 0.0f64;
                             for w in u..v {
-                                let (l1, h1) = band(b.regime[w]);
-                                worst_c = worst_c.max((seg[w - u] - h1).max(l1 - seg[w - u]).max(0.0));
+                                worst_c = worst_c.max(outside_band(sec, b.regime[w], seg[w - u]));
                             }
                             if let Some((nb, side)) = le.filter(|x| x.0.is_finite()) {
                                 worst_c = worst_c.max(jump_violation(nb, seg[0], side).abs());
@@ -431,8 +455,7 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
         };
         // checks: bands, switches, closed ends, jump signs (4.32) at the ends and the touches
         for w in a..e {
-            let (l0, h0) = band(b.regime[w]);
-            flag(if psi[w].is_finite() { (psi[w] - h0).max(l0 - psi[w]).max(0.0) } else { 1.0 }, w);
+            flag(if psi[w].is_finite() { outside_band(sec, b.regime[w], psi[w]) } else { 1.0 }, w);
             // at a touch ψ may jump instead of crossing the threshold (4.32, checked below), and
             // so it may at a switch on a bound in the direction 4.32 allows there (down on K_l:
             // full power to coasting riding K_l)
@@ -469,28 +492,19 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
 /// and where; used to hold a section the builder calls `solved` to that claim.
 pub(super) fn verify(sec: &Section, b: &Built) -> Option<(f64, usize)> {
     let n = sec.n();
-    let gamma = if sec.regen { sec.force.gamma_r } else { 0.0 };
     let mut worst: Option<(f64, usize)> = None;
-    let mut flag = |res: f64, w: usize| {
-        if res.abs() > PSI_TOL && worst.is_none_or(|(r, _)| res.abs() > r.abs()) {
-            worst = Some((res, w));
-        }
-    };
+    let mut flag = |res: f64, w: usize| keep_worst(&mut worst, res, w);
     for w in 0..n - 1 {
-        let p = b.psi[w];
-        // a bang arc's band to within the change of ψ over half the interval (where a switch or
-        // a closed end inside it lies is not resolved, `reconstruct_psi`)
-        let (h, kbar) = (sec.s(w + 1) - sec.s(w), 0.5 * (b.k[w] + b.k[w + 1]));
-        let slack = |r: Regime| (0.5 * h * psi_rate(sec, w, kbar, r, p).abs()).min(1.0);
-        let out = |x: f64, r: Regime| (x - slack(r)).max(0.0);
-        match b.regime[w] {
-            Regime::PartialPower => flag(p - 1.0, w),
-            Regime::PartialRegen => flag(p - gamma, w),
-            Regime::PartialBraking => flag(p, w),
-            r @ Regime::FullPower => flag(out(1.0 - p, r), w),
-            r @ Regime::Coasting => flag(out(p - 1.0, r) + out(gamma - p, r), w),
-            r @ Regime::FullRegen => flag(out(p - gamma, r) + out(-p, r), w),
-            r @ Regime::FullBraking => flag(out(p, r), w),
+        let (p, r) = (b.psi[w], b.regime[w]);
+        match psi_label(sec, r) {
+            Some(l) => flag(p - l, w),
+            None => {
+                // a bang arc's band to within the change of ψ over half the interval (where a
+                // switch or a closed end inside it lies is not resolved, `reconstruct_psi`)
+                let (h, kbar) = (sec.s(w + 1) - sec.s(w), 0.5 * (b.k[w] + b.k[w + 1]));
+                let slack = (0.5 * h * psi_rate(sec, w, kbar, r, p).abs()).min(1.0);
+                flag((outside_band(sec, r, p) - slack).max(0.0), w);
+            }
         }
         if !p.is_finite() {
             flag(1.0, w);
@@ -502,15 +516,8 @@ pub(super) fn verify(sec: &Section, b: &Built) -> Option<(f64, usize)> {
         if (r0 == Regime::FullPower && r1 == Regime::FullPower) || b.k[w] < slow || b.k[w - 1] < slow {
             continue;
         }
-        let step = match r0 {
-            Regime::FullPower | Regime::Coasting | Regime::FullRegen | Regime::FullBraking => {
-                let h = sec.s(w) - sec.s(w - 1);
-                let kbar = 0.5 * (b.k[w - 1] + b.k[w]);
-                let k1 = psi_rate(sec, w - 1, kbar, r0, b.psi[w - 1]);
-                0.5 * h * (k1 + psi_rate(sec, w - 1, kbar, r0, b.psi[w - 1] + h * k1))
-            }
-            _ => 0.0,
-        };
+        // a partial arc holds its label
+        let step = if psi_label(sec, r0).is_some() { 0.0 } else { adjoint_step(sec, w - 1, 0.5 * (b.k[w - 1] + b.k[w]), r0, b.psi[w - 1], sec.s(w) - sec.s(w - 1)) };
         let jump = b.psi[w] - b.psi[w - 1];
         if (jump - step).abs() <= 0.02 {
             continue;
@@ -640,11 +647,11 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         // (coasting is tried only from beyond the last infeasible point of the window; starts
         // and coasting points on a stride of RUNUP_STRIDE points, which the single-arc links
         // of the next rounds refine)
-        let last_bad = if we % RUNUP_STRIDE == 0 { (we + 1..n).take_while(|&w| sec.s(w) - sec.s(we) <= MAX_LINK_M).filter(|&w| infeasible(t, w)).last() } else { None };
+        let last_bad = if we % RUNUP_STRIDE == 0 { (we + 1..n).take_while(|&w| within(w)).filter(|&w| infeasible(t, w)).last() } else { None };
         if let Some(last_bad) = last_bad {
             let (mut k, mut c, mut w) = (t[we], 0.0, we);
             let mut path: Vec<f64> = Vec::new();
-            while w + 1 < n && sec.s(w + 1) - sec.s(we) <= MAX_LINK_M {
+            while w + 1 < n && within(w + 1) {
                 let kn = integrate(sec, w, k, false, full).min(sec.path.k_hi[w + 1]);
                 if kn <= t[w + 1] || kn < link_floor(sec, w + 1) {
                     break;
