@@ -2110,6 +2110,48 @@ pub(crate) mod urban {
         }
     }
 
+    /// Section 4 of the benchmark corridor (1 km/h, 0.5; β per subsection): after a stop the
+    /// reference steps from 25 to 50 km/h at 3757 m, and full power from the step cannot reach
+    /// the new plateau K_s before the road falls away and a coast takes the truck to K_u. Full
+    /// power that starts at the step arrives at the coast with ψ of (4.22) at 0.94, not 1; the
+    /// extremal leaves the old anchor earlier (ψ rises above 1 under the old β, falls back to 1
+    /// under the new one). The run-up link ahead of a step up finds it: the section is `solved`,
+    /// the necessary conditions hold and the cost is the DP's (before: `approximate`, +0.064 %
+    /// of the DP's cost; measured now +0.0001 %, the DP's speed grid is 0.01 m/s).
+    #[test]
+    fn full_power_ahead_of_a_step_of_beta_leaves_the_old_plateau_early() {
+        use crate::energy_dp::{self, EnergyDpSettings};
+        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
+        let (c, force) = urban_corridor(1.0, 0.5);
+        let part = c.sections(4, 4);
+        let beta = Beta::from_reference(&part, &force);
+        let p = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), false)).unwrap();
+        assert_eq!(p.sections[0].status, SectionStatus::Solved, "{:?}", p.sections[0]);
+        crate::pmp::tests::check_necessary_conditions(&part, &force, &beta, &p, false);
+        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, false)).unwrap();
+        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
+        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+    }
+
+    /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
+    /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
+    /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K
+    /// is not feasible is no longer trusted: the links replace the jump with full power ahead
+    /// of the step (measured: no excess, cost 0.009 % below the DP's).
+    #[test]
+    fn a_step_of_beta_is_never_taken_as_a_jump_of_k() {
+        use crate::energy_dp::{self, EnergyDpSettings};
+        use crate::pmp::{self, Beta, PmpSettings};
+        let (c, force) = urban_corridor(4.0, 1.0);
+        let part = c.sections(3, 3);
+        let beta = Beta::from_reference(&part, &force);
+        let p = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), false)).unwrap();
+        assert!(p.totals.max_traction_excess_n < 1.0, "K jumps: traction excess {} N ({:?})", p.totals.max_traction_excess_n, p.sections[0].status);
+        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, false)).unwrap();
+        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
+        assert!(rel < 1e-3, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+    }
+
     /// A full-power arc that enters K_l above K_s (where (4.22) gives ψ' > 0 at ψ = 1) ends with a
     /// negative jump of ψ at the entry (4.32), so ψ ≥ 1 all along it: sections 3, 5 and 8 of the
     /// (4 km/h, 1) corridor at v_s = 40 km/h had ψ down to 0.9985 on full power before.

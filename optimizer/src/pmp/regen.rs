@@ -105,7 +105,8 @@ pub(super) fn improve(sec: &Section, b: &mut Built) -> bool {
     // cost by 1.1 kJ, 0.016 %, and made the whole-cycle solve 1.5× slower)
     // (a builder's `solved` that fails the necessary conditions is not kept as it is)
     let clipped = t.iter().zip(&b.k).any(|(a, c)| a != c);
-    let trusted = b.status == SectionStatus::Solved && verify(sec, b).is_none();
+    // (nor one whose K jumps: a step of K_s between subsections the builder took in one interval)
+    let trusted = b.status == SectionStatus::Solved && verify(sec, b).is_none() && (0..n).all(|w| feasibility_gap(sec, &b.k, w) == 0.0);
     if trusted && !clipped {
         return false;
     }
@@ -168,7 +169,10 @@ pub(super) fn close_psi(sec: &Section, b: &mut Built) {
         *b = whole;
     }
     if b.status == SectionStatus::Solved {
-        if let Some((residual, w)) = verify(sec, b) {
+        // (a K that jumps, or falls below K_l, is no solution whatever its ψ)
+        if let Some(w) = (0..n).find(|&w| feasibility_gap(sec, &b.k, w) > 0.0) {
+            b.status = SectionStatus::Approximate { at_s_m: sec.s(w), residual: -1.0 };
+        } else if let Some((residual, w)) = verify(sec, b) {
             b.status = SectionStatus::Approximate { at_s_m: sec.s(w), residual };
         }
     }
@@ -559,6 +563,9 @@ fn feasibility_gap(sec: &Section, t: &[f64], w: usize) -> f64 {
 /// Stride of the run-up search (points), see `local_links`.
 const RUNUP_STRIDE: usize = 8;
 
+/// How far ahead of a step up of the anchor path a run-up may start, m (see `local_links`).
+const STEP_RUNUP_M: f64 = 400.0;
+
 /// Longest link tried, m (a braking approach or a run-up; longer arcs that leave the trajectory
 /// rejoin it only where the bounds force them to).
 const MAX_LINK_M: f64 = 800.0;
@@ -647,10 +654,19 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         // (coasting is tried only from beyond the last infeasible point of the window; starts
         // and coasting points on a stride of RUNUP_STRIDE points, which the single-arc links
         // of the next rounds refine)
+        // ahead of a step up of the anchor path the same run-up from every point within
+        // STEP_RUNUP_M before the step, coasting from beyond the step (full power that cannot
+        // reach the new plateau — a climb, or a coast to the next bound first — leaves the old
+        // anchor early, where ψ under the old β rises above 1, and coasts where ψ has fallen
+        // back to 1 under the new β; a run-up that starts at the step arrives there with ψ
+        // below 1)
         let last_bad = if we % RUNUP_STRIDE == 0 { (we + 1..n).take_while(|&w| within(w)).filter(|&w| infeasible(t, w)).last() } else { None };
-        if let Some(last_bad) = last_bad {
+        let step_up = step.filter(|&x| p[x] > p[x - 1] && sec.s(x) - sec.s(we) <= STEP_RUNUP_M).map(|x| x - 1);
+        if let Some(after) = last_bad.max(step_up) {
             let (mut k, mut c, mut w) = (t[we], 0.0, we);
             let mut path: Vec<f64> = Vec::new();
+            let mut tries: Vec<(usize, f64)> = Vec::new(); // (coasting point, gain)
+            let mut heads: Vec<(f64, f64)> = Vec::new(); // (k, c) at each w after we
             while w + 1 < n && within(w + 1) {
                 let kn = integrate(sec, w, k, false, full).min(sec.path.k_hi[w + 1]);
                 if kn <= t[w + 1] || kn < link_floor(sec, w + 1) {
@@ -658,12 +674,24 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                 }
                 c += cost(w, k, kn);
                 path.push(kn);
+                heads.push((kn, c));
                 k = kn;
                 w += 1;
-                if w > last_bad && w % RUNUP_STRIDE == 0 {
-                    let (tail, end, cc, closed) = follow(t, we, w, k, 1.0, &coast, None);
+                if w > after && w % RUNUP_STRIDE == 0 {
+                    let (_, end, cc, closed) = follow(t, we, w, k, 1.0, &coast, None);
                     if closed {
-                        offer(pre[end] - pre[we] - c - cc, path.iter().chain(&tail).copied().collect());
+                        tries.push((w, pre[end] - pre[we] - c - cc));
+                    }
+                }
+            }
+            // the best coasting point on the stride, refined to the grid around it
+            if let Some(&(w0, ..)) = tries.iter().max_by(|a, b| a.1.total_cmp(&b.1)) {
+                let lo_w = w0.saturating_sub(RUNUP_STRIDE - 1).max(after + 1).max(we + 1);
+                for wc in lo_w..(w0 + RUNUP_STRIDE).min(we + 1 + heads.len()) {
+                    let (kc, c) = heads[wc - we - 1];
+                    let (tail, end, cc, closed) = follow(t, we, wc, kc, 1.0, &coast, None);
+                    if closed {
+                        offer(pre[end] - pre[we] - c - cc, path[..wc - we].iter().chain(&tail).copied().collect());
                     }
                 }
             }
