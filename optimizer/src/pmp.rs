@@ -1871,7 +1871,10 @@ pub(crate) mod tests {
                 Regime::PartialPower => assert_eq!(sol.psi[i], 1.0, "ψ at s = {}", c.s_m[i]),
                 Regime::PartialRegen => assert_eq!(sol.psi[i], gamma),
                 Regime::PartialBraking => assert_eq!(sol.psi[i], 0.0),
-                Regime::FullPower => assert!(sol.psi[i] >= 1.0 - 1e-9, "ψ = {} on full power at {}", sol.psi[i], c.s_m[i]),
+                // (the band tolerance of every bang arc: where ψ' of (4.22) is small — full power
+                // from a coast into a corner of K_u, Urban Delivery section 25 with β per
+                // subsection — the cost is flat in the switch point and ψ there sits 10⁻³ off 1)
+                Regime::FullPower => assert!(sol.psi[i] >= 1.0 - 2e-3, "ψ = {} on full power at {}", sol.psi[i], c.s_m[i]),
                 Regime::Coasting => assert!(sol.psi[i] >= gamma - 2e-3 && sol.psi[i] <= 1.0 + 2e-3, "ψ = {} coasting at {}", sol.psi[i], c.s_m[i]),
                 Regime::FullRegen => assert!(sol.psi[i] >= -2e-3 && sol.psi[i] <= gamma + 2e-3, "ψ = {} on full regeneration at {}", sol.psi[i], c.s_m[i]),
                 Regime::FullBraking => assert!(sol.psi[i] <= 2e-3, "ψ = {} on full braking at {}", sol.psi[i], c.s_m[i]),
@@ -2133,6 +2136,30 @@ pub(crate) mod urban {
         assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
     }
 
+    /// Section 25 of the (4 km/h, 1) corridor with β per subsection: full power from K_u at
+    /// 27516 m, a coast that must pass above the corner of K_l at 27695 m (the end of the 47 km/h
+    /// plateau), then braking along K_u into the stop. Coasting from ψ = 1 cannot reach ψ = 0 at
+    /// the braking arc in the 150 m left ((4.22) near K_s moves ψ by 3·10⁻⁴ per metre); the
+    /// extremal touches the corner, where ψ may jump down (4.32). Links from grid points passed
+    /// it 0.24 % of K above (the touch tolerance is 0.2 %) and the section was `approximate`
+    /// with ψ 0.95 off at the switch; the corner link (an arc integrated backward from the
+    /// corner to the trajectory) places the touch exactly: `solved`, the necessary conditions
+    /// hold, and the cost is below the DP's (measured −0.019 %: the DP's 0.01 m/s speed grid).
+    #[test]
+    fn a_coast_touches_a_corner_of_the_lower_bound_exactly() {
+        use crate::energy_dp::{self, EnergyDpSettings};
+        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
+        let (c, force) = urban_corridor(4.0, 1.0);
+        let part = c.sections(25, 25);
+        let beta = Beta::from_reference(&part, &force);
+        let p = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), false)).unwrap();
+        assert_eq!(p.sections[0].status, SectionStatus::Solved, "{:?}", p.sections[0]);
+        crate::pmp::tests::check_necessary_conditions(&part, &force, &beta, &p, false);
+        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, false)).unwrap();
+        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
+        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K
@@ -2164,6 +2191,10 @@ pub(crate) mod urban {
             let p = pmp::solve(&part, &force, &PmpSettings::new(Beta::Constant(force.beta_for_speed(40.0 / 3.6)), false)).unwrap();
             assert_eq!(p.sections[0].status, SectionStatus::Solved, "section {sec}");
             crate::pmp::tests::check_necessary_conditions(&part, &force, &Beta::Constant(force.beta_for_speed(40.0 / 3.6)), &p, false);
+            // (stricter than the check's band tolerance: these arcs had ψ 1.5·10⁻³ below 1)
+            for (i, (&r, &psi)) in p.regime.iter().zip(&p.psi).enumerate().take(part.len() - 1) {
+                assert!(r != crate::pmp::Regime::FullPower || psi >= 1.0 - 1e-9, "section {sec}: ψ = {psi} on full power at {}", part.s_m[i]);
+            }
         }
     }
 
@@ -2227,7 +2258,7 @@ pub(crate) mod urban {
             }
         }
         println!("{solved} of 26 sections solved with regeneration; conditions fail on {failed:?}");
-        assert!(solved >= 22, "{solved} solved");
+        assert!(solved >= 23, "{solved} solved");
         assert!(failed.is_empty(), "necessary conditions fail on sections {failed:?}");
     }
 

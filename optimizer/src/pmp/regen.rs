@@ -566,6 +566,12 @@ const RUNUP_STRIDE: usize = 8;
 /// How far ahead of a step up of the anchor path a run-up may start, m (see `local_links`).
 const STEP_RUNUP_M: f64 = 400.0;
 
+/// A corner of a bound: its slope changes by more than this fraction of the larger slope
+/// beside it over one point (see `local_links`).
+const CORNER_BEND: f64 = 0.3;
+/// Corner links are tried where the trajectory passes within this fraction of the bound's K.
+const CORNER_BAND: f64 = 0.05;
+
 /// Longest link tried, m (a braking approach or a run-up; longer arcs that leave the trajectory
 /// rejoin it only where the bounds force them to).
 const MAX_LINK_M: f64 = 800.0;
@@ -705,8 +711,85 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         }
         pre
     };
+    // corners of the bounds a free arc can touch from inside the corridor (K_l concave, K_u
+    // convex at the point: a plateau's end, the start of a braking curve): (point, side)
+    let corners: Vec<(usize, f64)> = (1..n - 1)
+        .flat_map(|c| {
+            let kink = |b: &[f64], side: f64| {
+                let (s1, s2) = (b[c] - b[c - 1], b[c + 1] - b[c]);
+                let bend = (s2 - s1) * side; // > 0: the bound bends away from the inside
+                (bend > CORNER_BEND * s1.abs().max(s2.abs()) && bend > 1e-6 * b[c].max(1.0)).then_some((c, side))
+            };
+            [kink(&sec.path.k_lo, -1.0), kink(&sec.path.k_hi, 1.0)]
+        })
+        .flatten()
+        .collect();
+    // a link through a corner: an arc integrated backward from the corner until it crosses t
+    // (the switch onto it lies inside the interval where it crosses, off the grid), then an arc
+    // forward from the corner until it crosses t again — a touch placed exactly on the corner,
+    // which links from grid points reach only to within one interval's change of K
+    let corner_links = |t: &[f64], pre: &[f64]| -> Vec<(usize, f64, Vec<f64>)> {
+        let full = |k: f64| sec.force.max_tractive_force(k);
+        let coast = |_: f64| 0.0;
+        let regen = |k: f64| -sec.force.max_regen_force(k);
+        let arcs: Vec<&dyn Fn(f64) -> f64> = if sec.regen { vec![&full, &coast, &regen] } else { vec![&full, &coast] };
+        let mut out = Vec::new();
+        for &(c, side) in &corners {
+            let kb = if side < 0.0 { sec.path.k_lo[c] } else { sec.path.k_hi[c] };
+            let gap = (t[c] - kb) * -side; // ≥ 0: t inside the corridor at the corner
+            if gap < -1e-6 * kb.max(1.0) || gap > CORNER_BAND * kb.max(1.0) {
+                continue;
+            }
+            for ub in &arcs {
+                let (mut k, mut w, mut cb) = (kb, c, 0.0);
+                let mut back: Vec<f64> = Vec::new(); // K at c − 1, c − 2, … on the arc
+                let (mut start, mut above) = (None, 0.0);
+                while w > 0 && sec.s(c) - sec.s(w - 1) <= MAX_LINK_M {
+                    let kp = integrate(sec, w - 1, k, true, ub);
+                    // the side of t the arc leaves it on (going backward), then where it crosses
+                    let d = kp - t[w - 1];
+                    if above == 0.0 && d.abs() > 1e-9 * kp.abs().max(1.0) + 1e-6 {
+                        above = d.signum();
+                    }
+                    if above != 0.0 && d * above <= 0.0 {
+                        cb += cost(w - 1, t[w - 1], k);
+                        start = Some(w - 1);
+                        break;
+                    }
+                    if kp > sec.path.k_hi[w - 1] || kp < link_floor(sec, w - 1) {
+                        break;
+                    }
+                    cb += cost(w - 1, kp, k);
+                    back.push(kp);
+                    k = kp;
+                    w -= 1;
+                }
+                let Some(we) = start else { continue };
+                let head: Vec<f64> = back.iter().rev().copied().chain([kb]).collect();
+                for uf in &arcs {
+                    let (tail, end, cf, closed) = follow(t, we, c, kb, side, uf, None);
+                    if !closed {
+                        continue;
+                    }
+                    let gain = pre[end] - pre[we] - cb - cf;
+                    if gain > 1.0 {
+                        out.push((we, gain, head.iter().chain(&tail).copied().collect()));
+                    }
+                }
+            }
+        }
+        out
+    };
+    let merge = |cand: &mut [Option<(f64, Vec<f64>)>], links: Vec<(usize, f64, Vec<f64>)>| {
+        for (we, gain, path) in links {
+            if cand[we].as_ref().is_none_or(|x| gain > x.0) {
+                cand[we] = Some((gain, path));
+            }
+        }
+    };
     let mut pre = prefix(t);
     let mut cand: Vec<Option<(f64, Vec<f64>)>> = (0..n - 1).map(|we| best_link(t, &pre, we)).collect();
+    merge(&mut cand, corner_links(t, &pre));
     for _round in 0..64 {
         let mut order: Vec<usize> = (0..n - 1).filter(|&we| cand[we].is_some()).collect();
         if order.is_empty() {
@@ -733,6 +816,7 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                 *c = best_link(t, &pre, we);
             }
         }
+        merge(&mut cand, corner_links(t, &pre));
     }
 }
 
