@@ -2160,6 +2160,49 @@ pub(crate) mod urban {
         assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
     }
 
+    /// Section 11 of the (4 km/h, 1) corridor with β per subsection: the links left full power
+    /// past K_s of 30 km/h up to 32.4 km/h and a 60 m coast back down to it, with ψ below 1 on
+    /// the full power. The link back to the anchor (full power or coasting to K_s, held there
+    /// until the trajectory returns to it) shortens the overshoot to where the coast closes:
+    /// `solved`, the necessary conditions hold, the cost is the DP's (before: `approximate`, ψ
+    /// 0.076 off at 6668 m). (Section 23 had the mirror image, a coast to 54 km/h below K_s of
+    /// 59 km/h on a climb between two arcs of full power.)
+    #[test]
+    fn an_overshoot_of_the_anchor_is_replaced_by_partial_power() {
+        use crate::energy_dp::{self, EnergyDpSettings};
+        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
+        let (c, force) = urban_corridor(4.0, 1.0);
+        let part = c.sections(11, 11);
+        let beta = Beta::from_reference(&part, &force);
+        let p = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), false)).unwrap();
+        assert_eq!(p.sections[0].status, SectionStatus::Solved, "{:?}", p.sections[0]);
+        crate::pmp::tests::check_necessary_conditions(&part, &force, &beta, &p, false);
+        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, false)).unwrap();
+        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
+        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+    }
+
+    /// Section 4 of the (4 km/h, 1) corridor with regeneration at β of 35 km/h: link arcs that
+    /// rose above the regeneration envelope B ended in friction or in a coast leaving K_l with
+    /// ψ' < 0 at ψ = γ_r (not an extremal, 4.29c). Arcs are now kept at or below B and follow it
+    /// (full regeneration) from where they meet it: `solved`, the necessary conditions hold, and
+    /// the cost is not above the DP's by more than 10⁻⁴ of the energy in (measured 0.7 kJ below;
+    /// the section's net energy is negative, so a relative cost means nothing).
+    #[test]
+    fn regenerative_links_stay_below_the_regeneration_envelope() {
+        use crate::energy_dp::{self, EnergyDpSettings};
+        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
+        let (c, force) = urban_corridor(4.0, 1.0);
+        let part = c.sections(4, 4);
+        let beta = Beta::Constant(force.beta_for_speed(35.0 / 3.6));
+        let p = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), true)).unwrap();
+        assert_eq!(p.sections[0].status, SectionStatus::Solved, "{:?}", p.sections[0]);
+        crate::pmp::tests::check_necessary_conditions(&part, &force, &beta, &p, true);
+        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, true)).unwrap();
+        let over = p.totals.cost_j - d.totals.cost_j;
+        assert!(over < 1e-4 * d.totals.energy_in_j, "PMP cost {over:.0} J above the DP's");
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K
@@ -2258,7 +2301,7 @@ pub(crate) mod urban {
             }
         }
         println!("{solved} of 26 sections solved with regeneration; conditions fail on {failed:?}");
-        assert!(solved >= 23, "{solved} solved");
+        assert!(solved >= 24, "{solved} solved");
         assert!(failed.is_empty(), "necessary conditions fail on sections {failed:?}");
     }
 

@@ -584,6 +584,10 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
     // the cheapest link from `we` over t (gain against t's cost `pre`, samples after we up to the
     // rejoin point exclusive); it only depends on t within MAX_LINK_M after we
     let infeasible = |t: &[f64], w: usize| feasibility_gap(sec, t, w) > 0.0;
+    // with regeneration, arcs are kept at or below the regeneration envelope B (module docs:
+    // above it friction off K_l would follow): an arc that reaches B continues along it, full
+    // regeneration from the point where it meets B, inside that interval
+    let roof = if sec.regen && friction_on_lower(sec) { envelope(sec) } else { vec![f64::INFINITY; n] };
     // one arc `u` from (w0, k0) over t until it crosses t (from the side it leaves t on, or
     // `side` if given), leaves the corridor or runs out of the window of `we`: (samples after
     // w0 up to the rejoin point exclusive, the rejoin point, the arc's cost to it, closed)
@@ -596,7 +600,7 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
             if let Some(l) = hold {
                 kn = if k0 <= l { kn.min(l) } else { kn.max(l) };
             }
-            let kn = kn.min(sec.path.k_hi[w + 1]);
+            let kn = kn.min(sec.path.k_hi[w + 1]).min(roof[w + 1]);
             let d = kn - t[w + 1];
             let eps = 1e-9 * sec.path.k_hi[w + 1].max(1.0) + 1e-6;
             if side == 0.0 && d.abs() > eps {
@@ -649,6 +653,20 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
             let level = p[y];
             if (level > t[we]) == up && (level - t[we]).abs() > 1e-6 * level.max(1.0) {
                 let u = if up { &full as &dyn Fn(f64) -> f64 } else { &coast };
+                let (path, end, c, closed) = follow(t, we, we, t[we], 0.0, u, Some(level));
+                if closed && !path.is_empty() {
+                    offer(pre[end] - pre[we] - c, path);
+                }
+            }
+        }
+        // back to the anchor: full power up to the anchor path's level ahead (or coasting down
+        // to it), held there until the trajectory returns to it — partial power at K_s in place
+        // of a dip or an overshoot of the trajectory (a coast below K_s on a climb between two
+        // arcs of full power, left by a run-up)
+        if we + 2 < n && step.is_none_or(|x| x > we + 1) {
+            let level = p[we + 1];
+            if (p[we + 2] - level).abs() <= 1e-6 * level.max(1.0) && (level - t[we]).abs() > 1e-6 * level.max(1.0) && level >= sec.path.k_lo[we + 1] && level <= sec.path.k_hi[we + 1] {
+                let u = if level > t[we] { &full as &dyn Fn(f64) -> f64 } else { &coast };
                 let (path, end, c, closed) = follow(t, we, we, t[we], 0.0, u, Some(level));
                 if closed && !path.is_empty() {
                     offer(pre[end] - pre[we] - c, path);
