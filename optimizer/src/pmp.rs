@@ -2203,6 +2203,29 @@ pub(crate) mod urban {
         assert!(over < 1e-4 * d.totals.energy_in_j, "PMP cost {over:.0} J above the DP's");
     }
 
+    /// Section 13 of the (4 km/h, 1) corridor at β of 35 km/h, a 24 m crawl: full power from the
+    /// stop, a coast that touches the corner of K_l at 7304 m, and the last metre into the stop,
+    /// where the coast meets K_u's braking curve 0.8 m before the stop and brakes along it. That
+    /// last interval was taken as part of the coast (its end, the stop, leaves ψ free), so the
+    /// condition that closes the coast — ψ = 0 where it meets the braking arc on K_u, a jump
+    /// there may only be upward (4.32) — was lost and the coast's ψ could not be fixed (ψ 0.25
+    /// off). It is now a partial arc of its own: `solved` (the touch takes the downward jump),
+    /// and the cost is not above the DP's (measured 0.07 % below).
+    #[test]
+    fn the_last_metre_into_a_stop_closes_the_coast_before_it() {
+        use crate::energy_dp::{self, EnergyDpSettings};
+        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
+        let (c, force) = urban_corridor(4.0, 1.0);
+        let part = c.sections(13, 13);
+        let beta = Beta::Constant(force.beta_for_speed(35.0 / 3.6));
+        let p = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), false)).unwrap();
+        assert_eq!(p.sections[0].status, SectionStatus::Solved, "{:?}", p.sections[0]);
+        crate::pmp::tests::check_necessary_conditions(&part, &force, &beta, &p, false);
+        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, false)).unwrap();
+        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
+        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K
@@ -2268,7 +2291,7 @@ pub(crate) mod urban {
                 }
             }
             println!("v_s = {vs} km/h: {solved} of 26 sections solved");
-            assert!(solved >= 25, "v_s = {vs} km/h: {solved} of 26 solved");
+            assert!(solved == 26, "v_s = {vs} km/h: {solved} of 26 solved");
         }
         assert!(failed.is_empty(), "necessary conditions fail on (v_s, section) {failed:?}");
     }

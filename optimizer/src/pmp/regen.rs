@@ -43,8 +43,17 @@ pub(super) fn friction_on_lower(sec: &Section) -> bool {
 /// K(s_w) = k0, or backward from K(s_{w+1}) = k0.
 fn integrate(sec: &Section, w: usize, k0: f64, backward: bool, u: impl Fn(f64) -> f64) -> f64 {
     let len = sec.s(w + 1) - sec.s(w);
-    let nsub = (len / sec.h_max).ceil().max(1.0) as usize;
-    let h = if backward { -len } else { len } / nsub as f64;
+    integrate_span(sec, w, k0, if backward { -len } else { len }, u)
+}
+
+/// Integrates dK/ds = u(K) + F_env(K) over `span` metres (negative: backward) on the grade of
+/// section interval w (RK4, steps ≤ h_max), from K = k0.
+fn integrate_span(sec: &Section, w: usize, k0: f64, span: f64, u: impl Fn(f64) -> f64) -> f64 {
+    if span == 0.0 {
+        return k0;
+    }
+    let nsub = (span.abs() / sec.h_max).ceil().max(1.0) as usize;
+    let h = span / nsub as f64;
     let g = sec.c.grade[sec.i0 + w];
     let f = |k: f64| {
         let kk = k.max(1.0);
@@ -250,6 +259,66 @@ fn adjoint_step(sec: &Section, w: usize, kbar: f64, r: Regime, p: f64, h: f64) -
     0.5 * h * (k1 + psi_rate(sec, w, kbar, r, p + h * k1))
 }
 
+/// The control of the bang regime `r` at K (full power, coasting, full regeneration, full
+/// braking), N.
+fn bang_control(sec: &Section, r: Regime, k: f64) -> f64 {
+    match r {
+        Regime::FullPower => sec.force.max_tractive_force(k),
+        Regime::FullRegen => -sec.force.max_regen_force(k),
+        Regime::FullBraking => -sec.force.f_b_max_n,
+        _ => 0.0,
+    }
+}
+
+/// A switch inside interval w: the interval carries the bang regime of the arc before it, the
+/// next one another bang regime, and K(s_{w+1}) lies strictly between where the two arcs take
+/// K(s_w) over the whole interval. Returns (arc before, arc after, θ, K at the switch) with θ the
+/// fraction of the interval on the arc before (bisection on K(s_{w+1})).
+fn split(sec: &Section, k: &[f64], regime: &[Regime], w: usize) -> Option<(Regime, Regime, f64, f64)> {
+    let n = sec.n();
+    let bang = |r: Regime| matches!(r, Regime::FullPower | Regime::Coasting | Regime::FullRegen | Regime::FullBraking);
+    if w + 2 >= n || !bang(regime[w]) || !bang(regime[w + 1]) || regime[w] == regime[w + 1] {
+        return None;
+    }
+    let (ra, rb) = (regime[w], regime[w + 1]);
+    let len = sec.s(w + 1) - sec.s(w);
+    let at = |th: f64| {
+        let km = integrate_span(sec, w, k[w], th * len, |x| bang_control(sec, ra, x));
+        (integrate_span(sec, w, km, (1.0 - th) * len, |x| bang_control(sec, rb, x)), km)
+    };
+    let (k0, k1, target) = (at(0.0).0, at(1.0).0, k[w + 1]);
+    let tol = 1e-9 * target.max(1.0) + 1e-6;
+    if (target - k0) * (target - k1) >= 0.0 || (target - k1).abs() <= tol || (target - k0).abs() <= tol {
+        return None;
+    }
+    let (mut lo, mut hi) = (0.0, 1.0);
+    for _ in 0..40 {
+        let mid = 0.5 * (lo + hi);
+        if (at(mid).0 - target) * (k1 - k0) < 0.0 { lo = mid } else { hi = mid }
+    }
+    let th = 0.5 * (lo + hi);
+    Some((ra, rb, th, at(th).1))
+}
+
+/// The change of ψ by (4.22) over interval w from ψ = p at its start (forward) or at its end
+/// (backward), split at a switch inside it ([`split`]).
+fn interval_step(sec: &Section, k: &[f64], regime: &[Regime], w: usize, p: f64, forward: bool) -> f64 {
+    let h = sec.s(w + 1) - sec.s(w);
+    match split(sec, k, regime, w) {
+        Some((ra, rb, th, km)) => {
+            let (ka, kb) = (0.5 * (k[w] + km), 0.5 * (km + k[w + 1]));
+            if forward {
+                let d1 = adjoint_step(sec, w, ka, ra, p, th * h);
+                d1 + adjoint_step(sec, w, kb, rb, p + d1, (1.0 - th) * h)
+            } else {
+                let d1 = adjoint_step(sec, w, kb, rb, p, -(1.0 - th) * h);
+                d1 + adjoint_step(sec, w, ka, ra, p + d1, -th * h)
+            }
+        }
+        None => adjoint_step(sec, w, 0.5 * (k[w] + k[w + 1]), regime[w], p, if forward { h } else { -h }),
+    }
+}
+
 /// Keeps the worst violation beyond [`PSI_TOL`] and where it is.
 fn keep_worst(worst: &mut Option<(f64, usize)>, res: f64, w: usize) {
     if res.abs() > PSI_TOL && worst.is_none_or(|(r, _)| res.abs() > r.abs()) {
@@ -286,6 +355,18 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
         if (h1 - l0).abs() < 1e-12 { l0 } else if (h0 - l1).abs() < 1e-12 { h0 } else { f64::NAN }
     };
     let kbar = |w: usize| 0.5 * (b.k[w] + b.k[w + 1]);
+    // ψ at grid point w for a switch whose threshold is crossed at w, or inside interval w − 1
+    // when that interval is split ([`split`]): the threshold carried to w on the arc after it
+    let at_switch = |w: usize| {
+        let th = threshold(w);
+        match split(sec, &b.k, &b.regime, w - 1) {
+            Some((_, rb, f, km)) => {
+                let h = (1.0 - f) * (sec.s(w) - sec.s(w - 1));
+                th + adjoint_step(sec, w - 1, 0.5 * (km + b.k[w]), rb, th, h)
+            }
+            None => th,
+        }
+    };
     // on an interval that lies on a bound (both ends), the multiplier of (4.22) acts:
     // dψ/ds = free rate + µ_u − µ_l with µ ≥ 0, so ψ may rise above the free solution forward
     // on K_u and backward on K_l (and fall below it the other way); it is raised just enough
@@ -301,13 +382,13 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
     let fwd = |seg: &mut [f64], u: usize, from: usize, v: usize| {
         for w in from..v {
             let p = seg[w - u];
-            seg[w + 1 - u] = held(w, true, p + adjoint_step(sec, w, kbar(w), b.regime[w], p, sec.s(w + 1) - sec.s(w)));
+            seg[w + 1 - u] = held(w, true, p + interval_step(sec, &b.k, &b.regime, w, p, true));
         }
     };
     let bwd = |seg: &mut [f64], u: usize, from: usize| {
         for w in (u..from).rev() {
             let p = seg[w + 1 - u];
-            seg[w - u] = held(w, false, p + adjoint_step(sec, w, kbar(w), b.regime[w], p, sec.s(w) - sec.s(w + 1)));
+            seg[w - u] = held(w, false, p + interval_step(sec, &b.k, &b.regime, w, p, false));
         }
     };
     let mut x = 0;
@@ -395,7 +476,7 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
                         bwd(&mut seg, u, v);
                     }
                     (.., Some(p)) => {
-                        seg[p - u] = threshold(p);
+                        seg[p - u] = at_switch(p);
                         fwd(&mut seg, u, p, v);
                         bwd(&mut seg, u, p);
                     }
@@ -468,7 +549,7 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
                 let down = th.is_finite() && (th - band(b.regime[w - 1]).0).abs() < 1e-12;
                 let allowed = bound(w) != 0.0 && (bound(w) < 0.0) == down && th.is_finite();
                 if !allowed {
-                    flag(if th.is_finite() { resolved(psi[w] - th, psi[w], w) } else { 1.0 }, w);
+                    flag(if th.is_finite() { resolved(psi[w] - at_switch(w), psi[w], w) } else { 1.0 }, w);
                 }
             }
         }
@@ -521,7 +602,7 @@ pub(super) fn verify(sec: &Section, b: &Built) -> Option<(f64, usize)> {
             continue;
         }
         // a partial arc holds its label
-        let step = if psi_label(sec, r0).is_some() { 0.0 } else { adjoint_step(sec, w - 1, 0.5 * (b.k[w - 1] + b.k[w]), r0, b.psi[w - 1], sec.s(w) - sec.s(w - 1)) };
+        let step = if psi_label(sec, r0).is_some() { 0.0 } else { interval_step(sec, &b.k, &b.regime, w - 1, b.psi[w - 1], true) };
         let jump = b.psi[w] - b.psi[w - 1];
         if (jump - step).abs() <= 0.02 {
             continue;
@@ -885,8 +966,12 @@ fn relabel(sec: &Section, b: &mut Built, lo: usize, hi: usize) {
         on(w) || (b.k[w] - ks).abs() <= 1e-6 * ks
     };
     let bang = |r: Regime| matches!(r, Regime::FullPower | Regime::Coasting | Regime::FullRegen | Regime::FullBraking);
+    // (not the last interval into a stop: an arc that meets K_u's braking curve inside it
+    // brakes along K_u from there, a partial arc whose label closes the arc before it — the
+    // stop itself, where ψ is free, would close nothing)
+    let into_stop = |w: usize| w + 2 == n && sec.path.k_hi[n - 1] <= 0.0;
     for w in lo..(hi + 1).min(n - 1) {
-        if !bang(b.regime[w]) && anchored(w, b.regime[w]) != anchored(w + 1, b.regime[w]) {
+        if !bang(b.regime[w]) && !into_stop(w) && anchored(w, b.regime[w]) != anchored(w + 1, b.regime[w]) {
             let prev = (w > 0 && bang(b.regime[w - 1])).then(|| b.regime[w - 1]);
             let next = (w + 2 < n && bang(b.regime[w + 1])).then(|| b.regime[w + 1]);
             if let Some(r) = if anchored(w + 1, b.regime[w]) { prev.or(next) } else { next.or(prev) } {
