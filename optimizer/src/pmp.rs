@@ -2226,6 +2226,28 @@ pub(crate) mod urban {
         assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
     }
 
+    /// Section 9 of the (4 km/h, 1) corridor with regeneration at β of 40 km/h (72 m): partial
+    /// power along K_u, a coast up a climb, and the coast meets K_u's braking curve inside the
+    /// interval 2 m before the stop (coasting alone would leave 46.9 kJ at 5927 m, K_u has
+    /// 32.7 kJ), then partial regeneration along K_u. (4.22) was applied to the coast over the
+    /// whole interval, and ψ missed γ_r at the meeting point by 0.0065; it now runs only to the
+    /// point where the coast meets the bound (`meet`): `solved`, the necessary conditions hold,
+    /// the cost is not above the DP's.
+    #[test]
+    fn a_coast_meeting_the_braking_curve_inside_an_interval_closes_there() {
+        use crate::energy_dp::{self, EnergyDpSettings};
+        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
+        let (c, force) = urban_corridor(4.0, 1.0);
+        let part = c.sections(9, 9);
+        let beta = Beta::Constant(force.beta_for_speed(40.0 / 3.6));
+        let p = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), true)).unwrap();
+        assert_eq!(p.sections[0].status, SectionStatus::Solved, "{:?}", p.sections[0]);
+        crate::pmp::tests::check_necessary_conditions(&part, &force, &beta, &p, true);
+        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, true)).unwrap();
+        let over = p.totals.cost_j - d.totals.cost_j;
+        assert!(over < 1e-4 * d.totals.energy_in_j, "PMP cost {over:.0} J above the DP's");
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K
@@ -2324,7 +2346,7 @@ pub(crate) mod urban {
             }
         }
         println!("{solved} of 26 sections solved with regeneration; conditions fail on {failed:?}");
-        assert!(solved >= 24, "{solved} solved");
+        assert!(solved >= 25, "{solved} solved");
         assert!(failed.is_empty(), "necessary conditions fail on sections {failed:?}");
     }
 

@@ -315,8 +315,49 @@ fn interval_step(sec: &Section, k: &[f64], regime: &[Regime], w: usize, p: f64, 
                 d1 + adjoint_step(sec, w, ka, ra, p + d1, -th * h)
             }
         }
-        None => adjoint_step(sec, w, 0.5 * (k[w] + k[w + 1]), regime[w], p, if forward { h } else { -h }),
+        None => {
+            // a bang arc that meets a bound inside the interval and rides it from there (a
+            // partial arc on the bound next): (4.22) on the arc up to the meeting point only
+            let th = meet(sec, k, regime, w).unwrap_or(1.0);
+            let kb = 0.5 * (k[w] + if th < 1.0 { bound_at(sec, k, w, th) } else { k[w + 1] });
+            adjoint_step(sec, w, kb, regime[w], p, if forward { th * h } else { -th * h })
+        }
     }
+}
+
+/// K on the bound that K(s_{w+1}) lies on, a fraction θ into interval w (linear between the
+/// grid points).
+fn bound_at(sec: &Section, k: &[f64], w: usize, th: f64) -> f64 {
+    let b = if bound_side(sec, k[w + 1], w + 1) > 0.0 { &sec.path.k_hi } else { &sec.path.k_lo };
+    b[w] + th * (b[w + 1] - b[w])
+}
+
+/// Where a bang arc meets a bound inside interval w: the interval carries the bang regime, K
+/// leaves it off the bounds and ends on one, and the next interval is a partial arc on that
+/// bound. Returns the fraction θ of the interval on the arc (bisection: the arc from K(s_w)
+/// against the bound).
+fn meet(sec: &Section, k: &[f64], regime: &[Regime], w: usize) -> Option<f64> {
+    let n = sec.n();
+    let bang = |r: Regime| matches!(r, Regime::FullPower | Regime::Coasting | Regime::FullRegen | Regime::FullBraking);
+    if w + 2 >= n || !bang(regime[w]) || psi_label(sec, regime[w + 1]).is_none() {
+        return None;
+    }
+    let side = bound_side(sec, k[w + 1], w + 1);
+    if side == 0.0 || bound_side(sec, k[w], w) != 0.0 {
+        return None;
+    }
+    let len = sec.s(w + 1) - sec.s(w);
+    // > 0 while the arc is inside the corridor
+    let inside = |th: f64| (bound_at(sec, k, w, th) - integrate_span(sec, w, k[w], th * len, |x| bang_control(sec, regime[w], x))) * side;
+    if inside(1.0) > 0.0 {
+        return None;
+    }
+    let (mut lo, mut hi) = (0.0, 1.0);
+    for _ in 0..40 {
+        let mid = 0.5 * (lo + hi);
+        if inside(mid) > 0.0 { lo = mid } else { hi = mid }
+    }
+    Some(0.5 * (lo + hi))
 }
 
 /// Keeps the worst violation beyond [`PSI_TOL`] and where it is.
