@@ -795,6 +795,22 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                 }
             }
         }
+        // with regeneration, the singular arc of (4.29b): an arc to K_sr (ψ = γ_r, partial
+        // regeneration holding the speed down a hill), held there until the trajectory returns
+        // to it — a coast or full regeneration that passes through K_sr with ψ within a few
+        // 10⁻³ of γ_r for a hundred metres is that arc not taken
+        if sec.regen && we + 1 < n {
+            let level = super::stabilisation_regen_energy(sec.force, sec.beta.at(sec.i0 + we + 1));
+            if (level - t[we]).abs() > 1e-6 * level.max(1.0) && level > sec.path.k_lo[we + 1] && level < sec.path.k_hi[we + 1] {
+                let arcs: [&dyn Fn(f64) -> f64; 2] = if level > t[we] { [&full, &coast] } else { [&regen, &coast] };
+                for u in arcs {
+                    let (path, end, c, closed) = follow(t, we, we, t[we], 0.0, u, Some(level));
+                    if closed && !path.is_empty() {
+                        offer(pre[end] - pre[we] - c, path);
+                    }
+                }
+            }
+        }
         // a run-up: full power ahead of a stretch the trajectory cannot take (K below K_l or
         // traction beyond F_t,max there), then coasting from any point of it back down onto t
         // (coasting is tried only from beyond the last infeasible point of the window; starts
