@@ -107,11 +107,19 @@
 //!   (4.22) does not give on a bound point with the sign of 4.32); a builder's `solved` that
 //!   fails them is linked like an open section and reported `approximate` if it still fails.
 //!   (On VECTO Municipal Utility 15 m crawl sections were "solved" at 2.3 times the direct
-//!   reference's cost.) On the whole Urban Delivery cycle at (4 km/h, 1) every section is then
-//!   `solved` at β of 40 km/h and 25 of 26 at 35 km/h (18–19 before session 5); with
-//!   regeneration 22 of 26 at 35 km/h (10 before). The approximate ones agree with
-//!   [`crate::energy_dp`] section by section in cost to 0.1 % (without regeneration) and 0.5 %
-//!   (with); what they are is listed in the README ("Why sections end `approximate`").
+//!   reference's cost; a `solved` whose K jumps — a step of K_s taken in one metre — is not
+//!   trusted either.) An interval with a switch inside it, or where an arc meets a bound inside
+//!   it, is split for (4.22) in the rebuild and the check.
+//! * **Links that place what the grid cannot** (`pmp::regen`, module docs): run-ups ahead of a
+//!   step up of K_s, arcs integrated backward from a corner of a bound (a touch exactly on the
+//!   corner), arcs back to the anchor held there, with regeneration arcs kept below the
+//!   regeneration envelope and arcs to the singular arc K_sr of (4.29b).
+//!
+//! On the whole Urban Delivery cycle at (4 km/h, 1) every section is `solved` without
+//! regeneration at β of 35 and 40 km/h, on the benchmark corridor and with β per subsection
+//! (session 6; 18–19 before session 5), and 25 of 26 with regeneration at both β (10 before
+//! session 5). The one left agrees with [`crate::energy_dp`] in cost (0.3 kJ below it); what it
+//! is is listed in the README ("Why sections end `approximate`").
 //!
 //! Totals are computed from the K(s) samples on the corridor grid by [`evaluate`]: per interval
 //! the mean control u = ΔK/Δs − F_env(K̄), split into traction, regeneration and friction braking,
@@ -2287,9 +2295,8 @@ pub(crate) mod urban {
     }
 
     /// The necessary conditions on every section of the (4 km/h, 1) corridor, solved one by one
-    /// at v_s = 35 and 40 km/h: at most one section per β may be `approximate`, and every solved
-    /// one must pass [`tests::check_necessary_conditions`]. Measured: 26 of 26 solved at 40
-    /// km/h, 25 at 35 km/h, all pass. ~30 s in debug (52 solves); run with `--ignored`. Before ψ
+    /// at v_s = 35 and 40 km/h: every section must be `solved` (since session 6) and pass
+    /// [`tests::check_necessary_conditions`]. Measured: 26 of 26 solved at both, all pass. ~30 s in debug (52 solves); run with `--ignored`. Before ψ
     /// was rebuilt over whole sections (`pmp::regen::close_psi`) 18–19 were solved and 1 of 37
     /// failed the check: a steep change of ψ 2 m before a stop that the check took for a jump
     /// (it now also accepts a step that (4.22) itself gives over the interval).
@@ -2322,13 +2329,11 @@ pub(crate) mod urban {
     /// regeneration at v_s = 35 km/h, solved one by one: ψ rebuilt by `pmp::regen` after its
     /// links — labels on partial arcs, bands on bang arcs, jumps only on a bound with the sign
     /// of 4.32. ~40 s in release (26 regenerative solves); run with `--ignored`. Measured:
-    /// 22 of 26 sections `solved`, all pass (10 solved and 1 failing before ψ was rebuilt over
-    /// whole sections). The 4 others are `approximate`: K(s) agrees with the DP, ψ does not
-    /// close within the grid (a coast that meets a corner of K_l or K_u one interval late and
-    /// needs one interval of traction or friction there; a coast with ψ within 3·10⁻³ of γ_r
-    /// over 90 m; ψ on the last interval before a stop) (issue 5, README).
+    /// 25 of 26 sections `solved`, all pass (10 solved and 1 failing in session 4, 22 at the
+    /// end of session 5). The one left, section 22, is `approximate`: a coast up to K_u whose ψ
+    /// sits 0.007 below γ_r (issue 5, README).
     #[test]
-    #[ignore = "slow (26 regenerative solves, ~40 s release); run with --ignored"]
+    #[ignore = "slow (26 regenerative solves, ~80 s release); run with --ignored"]
     fn necessary_conditions_hold_on_every_solved_urban_delivery_section_with_regen() {
         use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
         let (c, force) = urban_corridor(4.0, 1.0);

@@ -26,8 +26,19 @@
 //! trajectory reaches it, lets the switch leave the old anchor before the step, where ψ of
 //! (4.22) under the old β starts to move; without it the builder starts the change at the step
 //! and ψ arrives at the new plateau off its label (benchmark corridor: 14 → 6 sections
-//! `approximate`). The same linking runs without regeneration on every section the builder
-//! leaves `approximate`. The DP of
+//! `approximate`). Where full power from before the step cannot reach the new plateau (a climb,
+//! or a coast to the next bound first), the run-up is full power from up to 400 m before the
+//! step and a coast from beyond it back onto the trajectory. Three more kinds of link place
+//! what links from grid points reach only to one interval: an arc integrated *backward* from a
+//! corner of K_l or K_u until it crosses the trajectory, then forward from the corner (a touch
+//! exactly on the corner, the switch onto it inside an interval); an arc to the anchor K_s (or,
+//! with regeneration, to the singular arc K_sr of 4.29b) held there until the trajectory
+//! returns to it; and, with regeneration, every arc kept at or below B and following it from
+//! where it meets it. The same linking runs without regeneration on every section the builder
+//! leaves `approximate`. In the rebuild of ψ and its check, an interval with a switch between
+//! two bang arcs inside it, or where an arc meets a bound inside it, carries (4.22) on each part
+//! for its fraction ([`split`], [`meet`]), and the last interval into a stop keeps its partial
+//! arc (a coast meets K_u's braking curve inside it: ψ = 0, or γ_r, there closes the coast). The DP of
 //! [`crate::energy_dp`] finds the same structure on Urban Delivery: full regeneration down to
 //! K_l where v_lo steepens, friction along K_l, full regeneration again into the stop.
 
