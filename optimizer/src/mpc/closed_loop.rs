@@ -672,7 +672,7 @@ mod cycle_tests {
     }
 
     #[test]
-    #[ignore = "whole cycle; cargo test -p corridor-optimizer urban -- --ignored --nocapture"]
+    #[ignore = "whole cycle; KNOWN FAILURE at h = 100 m (4 violations, 0.62 km/h under v_lo, since at least 542e877); cargo test -p corridor-optimizer urban -- --ignored --nocapture"]
     fn urban_delivery_with_a_flat_table_keeps_the_corridor_for_every_horizon() {
         let m = ForceModel::default();
         let c = urban_delivery(&m);
