@@ -281,14 +281,48 @@ fn bang_control(sec: &Section, r: Regime, k: f64) -> f64 {
     }
 }
 
+/// Whether `r` is a bang regime (full power, coasting, full regeneration, full braking): no
+/// label of ψ ([`psi_label`]), a band instead.
+fn is_bang(r: Regime) -> bool {
+    matches!(r, Regime::FullPower | Regime::Coasting | Regime::FullRegen | Regime::FullBraking)
+}
+
+/// The point in (0, 1) where `below` turns false (bisection, 40 halvings).
+fn bisect(below: impl Fn(f64) -> bool) -> f64 {
+    let (mut lo, mut hi) = (0.0, 1.0);
+    for _ in 0..40 {
+        let mid = 0.5 * (lo + hi);
+        if below(mid) { lo = mid } else { hi = mid }
+    }
+    0.5 * (lo + hi)
+}
+
+/// What happens inside a grid interval, for the step of (4.22) over it.
+#[derive(Clone, Copy)]
+enum Inside {
+    /// One regime all along.
+    Whole,
+    /// A switch from the arc before to the arc after, a fraction θ into the interval, at K.
+    Switch { before: Regime, after: Regime, th: f64, k: f64 },
+    /// The interval's bang arc meets a bound a fraction θ into it and rides it from there.
+    Meet { th: f64 },
+}
+
+/// What happens inside interval w ([`split`], [`meet`]).
+fn inside(sec: &Section, k: &[f64], regime: &[Regime], w: usize) -> Inside {
+    match split(sec, k, regime, w) {
+        Some((before, after, th, km)) => Inside::Switch { before, after, th, k: km },
+        None => meet(sec, k, regime, w).map_or(Inside::Whole, |th| Inside::Meet { th }),
+    }
+}
+
 /// A switch inside interval w: the interval carries the bang regime of the arc before it, the
 /// next one another bang regime, and K(s_{w+1}) lies strictly between where the two arcs take
 /// K(s_w) over the whole interval. Returns (arc before, arc after, θ, K at the switch) with θ the
 /// fraction of the interval on the arc before (bisection on K(s_{w+1})).
 fn split(sec: &Section, k: &[f64], regime: &[Regime], w: usize) -> Option<(Regime, Regime, f64, f64)> {
     let n = sec.n();
-    let bang = |r: Regime| matches!(r, Regime::FullPower | Regime::Coasting | Regime::FullRegen | Regime::FullBraking);
-    if w + 2 >= n || !bang(regime[w]) || !bang(regime[w + 1]) || regime[w] == regime[w + 1] {
+    if w + 2 >= n || !is_bang(regime[w]) || !is_bang(regime[w + 1]) || regime[w] == regime[w + 1] {
         return None;
     }
     let (ra, rb) = (regime[w], regime[w + 1]);
@@ -302,37 +336,32 @@ fn split(sec: &Section, k: &[f64], regime: &[Regime], w: usize) -> Option<(Regim
     if (target - k0) * (target - k1) >= 0.0 || (target - k1).abs() <= tol || (target - k0).abs() <= tol {
         return None;
     }
-    let (mut lo, mut hi) = (0.0, 1.0);
-    for _ in 0..40 {
-        let mid = 0.5 * (lo + hi);
-        if (at(mid).0 - target) * (k1 - k0) < 0.0 { lo = mid } else { hi = mid }
-    }
-    let th = 0.5 * (lo + hi);
+    let th = bisect(|th| (at(th).0 - target) * (k1 - k0) < 0.0);
     Some((ra, rb, th, at(th).1))
 }
 
 /// The change of ψ by (4.22) over interval w from ψ = p at its start (forward) or at its end
-/// (backward), split at a switch inside it ([`split`]).
-fn interval_step(sec: &Section, k: &[f64], regime: &[Regime], w: usize, p: f64, forward: bool) -> f64 {
+/// (backward), for what happens inside it (`how`, from [`inside`]).
+fn interval_step(sec: &Section, k: &[f64], regime: &[Regime], w: usize, how: Inside, p: f64, forward: bool) -> f64 {
     let h = sec.s(w + 1) - sec.s(w);
-    match split(sec, k, regime, w) {
-        Some((ra, rb, th, km)) => {
+    match how {
+        Inside::Switch { before, after, th, k: km } => {
             let (ka, kb) = (0.5 * (k[w] + km), 0.5 * (km + k[w + 1]));
             if forward {
-                let d1 = adjoint_step(sec, w, ka, ra, p, th * h);
-                d1 + adjoint_step(sec, w, kb, rb, p + d1, (1.0 - th) * h)
+                let d1 = adjoint_step(sec, w, ka, before, p, th * h);
+                d1 + adjoint_step(sec, w, kb, after, p + d1, (1.0 - th) * h)
             } else {
-                let d1 = adjoint_step(sec, w, kb, rb, p, -(1.0 - th) * h);
-                d1 + adjoint_step(sec, w, ka, ra, p + d1, -th * h)
+                let d1 = adjoint_step(sec, w, kb, after, p, -(1.0 - th) * h);
+                d1 + adjoint_step(sec, w, ka, before, p + d1, -th * h)
             }
         }
-        None => {
-            // a bang arc that meets a bound inside the interval and rides it from there (a
-            // partial arc on the bound next): (4.22) on the arc up to the meeting point only
-            let th = meet(sec, k, regime, w).unwrap_or(1.0);
-            let kb = 0.5 * (k[w] + if th < 1.0 { bound_at(sec, k, w, th) } else { k[w + 1] });
+        // a bang arc that meets a bound inside the interval and rides it from there (a partial
+        // arc on the bound next): (4.22) on the arc up to the meeting point only
+        Inside::Meet { th } => {
+            let kb = 0.5 * (k[w] + bound_at(sec, k, w, th));
             adjoint_step(sec, w, kb, regime[w], p, if forward { th * h } else { -th * h })
         }
+        Inside::Whole => adjoint_step(sec, w, 0.5 * (k[w] + k[w + 1]), regime[w], p, if forward { h } else { -h }),
     }
 }
 
@@ -349,8 +378,7 @@ fn bound_at(sec: &Section, k: &[f64], w: usize, th: f64) -> f64 {
 /// against the bound).
 fn meet(sec: &Section, k: &[f64], regime: &[Regime], w: usize) -> Option<f64> {
     let n = sec.n();
-    let bang = |r: Regime| matches!(r, Regime::FullPower | Regime::Coasting | Regime::FullRegen | Regime::FullBraking);
-    if w + 2 >= n || !bang(regime[w]) || psi_label(sec, regime[w + 1]).is_none() {
+    if w + 2 >= n || !is_bang(regime[w]) || psi_label(sec, regime[w + 1]).is_none() {
         return None;
     }
     let side = bound_side(sec, k[w + 1], w + 1);
@@ -363,12 +391,7 @@ fn meet(sec: &Section, k: &[f64], regime: &[Regime], w: usize) -> Option<f64> {
     if inside(1.0) > 0.0 {
         return None;
     }
-    let (mut lo, mut hi) = (0.0, 1.0);
-    for _ in 0..40 {
-        let mid = 0.5 * (lo + hi);
-        if inside(mid) > 0.0 { lo = mid } else { hi = mid }
-    }
-    Some(0.5 * (lo + hi))
+    Some(bisect(|th| inside(th) > 0.0))
 }
 
 /// Keeps the worst violation beyond [`PSI_TOL`] and where it is.
@@ -407,16 +430,18 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
         if (h1 - l0).abs() < 1e-12 { l0 } else if (h0 - l1).abs() < 1e-12 { h0 } else { f64::NAN }
     };
     let kbar = |w: usize| 0.5 * (b.k[w] + b.k[w + 1]);
+    // what happens inside each interval, once (the pieces' candidates below step over it often)
+    let how: Vec<Inside> = (0..n - 1).map(|w| inside(sec, &b.k, &b.regime, w)).collect();
     // ψ at grid point w for a switch whose threshold is crossed at w, or inside interval w − 1
     // when that interval is split ([`split`]): the threshold carried to w on the arc after it
     let at_switch = |w: usize| {
         let th = threshold(w);
-        match split(sec, &b.k, &b.regime, w - 1) {
-            Some((_, rb, f, km)) => {
+        match how[w - 1] {
+            Inside::Switch { after, th: f, k: km, .. } => {
                 let h = (1.0 - f) * (sec.s(w) - sec.s(w - 1));
-                th + adjoint_step(sec, w - 1, 0.5 * (km + b.k[w]), rb, th, h)
+                th + adjoint_step(sec, w - 1, 0.5 * (km + b.k[w]), after, th, h)
             }
-            None => th,
+            _ => th,
         }
     };
     // on an interval that lies on a bound (both ends), the multiplier of (4.22) acts:
@@ -434,13 +459,13 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
     let fwd = |seg: &mut [f64], u: usize, from: usize, v: usize| {
         for w in from..v {
             let p = seg[w - u];
-            seg[w + 1 - u] = held(w, true, p + interval_step(sec, &b.k, &b.regime, w, p, true));
+            seg[w + 1 - u] = held(w, true, p + interval_step(sec, &b.k, &b.regime, w, how[w], p, true));
         }
     };
     let bwd = |seg: &mut [f64], u: usize, from: usize| {
         for w in (u..from).rev() {
             let p = seg[w + 1 - u];
-            seg[w - u] = held(w, false, p + interval_step(sec, &b.k, &b.regime, w, p, false));
+            seg[w - u] = held(w, false, p + interval_step(sec, &b.k, &b.regime, w, how[w], p, false));
         }
     };
     let mut x = 0;
@@ -654,7 +679,7 @@ pub(super) fn verify(sec: &Section, b: &Built) -> Option<(f64, usize)> {
             continue;
         }
         // a partial arc holds its label
-        let step = if psi_label(sec, r0).is_some() { 0.0 } else { interval_step(sec, &b.k, &b.regime, w - 1, b.psi[w - 1], true) };
+        let step = if psi_label(sec, r0).is_some() { 0.0 } else { interval_step(sec, &b.k, &b.regime, w - 1, inside(sec, &b.k, &b.regime, w - 1), b.psi[w - 1], true) };
         let jump = b.psi[w] - b.psi[w - 1];
         if (jump - step).abs() <= 0.02 {
             continue;
@@ -717,6 +742,10 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
     // the cheapest link from `we` over t (gain against t's cost `pre`, samples after we up to the
     // rejoin point exclusive); it only depends on t within MAX_LINK_M after we
     let infeasible = |t: &[f64], w: usize| feasibility_gap(sec, t, w) > 0.0;
+    // the free arcs of the links: full power, coasting, full regeneration
+    let full = |k: f64| bang_control(sec, Regime::FullPower, k);
+    let coast = |k: f64| bang_control(sec, Regime::Coasting, k);
+    let regen = |k: f64| bang_control(sec, Regime::FullRegen, k);
     // with regeneration, arcs are kept at or below the regeneration envelope B (module docs:
     // above it friction off K_l would follow): an arc that reaches B continues along it, full
     // regeneration from the point where it meets B, inside that interval
@@ -761,9 +790,6 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                 best = Some((gain, path));
             }
         };
-        let full = |k: f64| sec.force.max_tractive_force(k);
-        let coast = |_: f64| 0.0;
-        let regen = |k: f64| -sec.force.max_regen_force(k);
         for u in [&full as &dyn Fn(f64) -> f64, &coast, &regen] {
             let (path, end, c, closed) = follow(t, we, we, t[we], 0.0, u, None);
             if closed && !path.is_empty() {
@@ -896,9 +922,6 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
     // forward from the corner until it crosses t again — a touch placed exactly on the corner,
     // which links from grid points reach only to within one interval's change of K
     let corner_links = |t: &[f64], pre: &[f64]| -> Vec<(usize, f64, Vec<f64>)> {
-        let full = |k: f64| sec.force.max_tractive_force(k);
-        let coast = |_: f64| 0.0;
-        let regen = |k: f64| -sec.force.max_regen_force(k);
         let arcs: Vec<&dyn Fn(f64) -> f64> = if sec.regen { vec![&full, &coast, &regen] } else { vec![&full, &coast] };
         let mut out = Vec::new();
         for &(c, side) in &corners {
@@ -1033,15 +1056,14 @@ fn relabel(sec: &Section, b: &mut Built, lo: usize, hi: usize) {
         };
         on(w) || (b.k[w] - ks).abs() <= 1e-6 * ks
     };
-    let bang = |r: Regime| matches!(r, Regime::FullPower | Regime::Coasting | Regime::FullRegen | Regime::FullBraking);
     // (not the last interval into a stop: an arc that meets K_u's braking curve inside it
     // brakes along K_u from there, a partial arc whose label closes the arc before it — the
     // stop itself, where ψ is free, would close nothing)
     let into_stop = |w: usize| w + 2 == n && sec.path.k_hi[n - 1] <= 0.0;
     for w in lo..(hi + 1).min(n - 1) {
-        if !bang(b.regime[w]) && !into_stop(w) && anchored(w, b.regime[w]) != anchored(w + 1, b.regime[w]) {
-            let prev = (w > 0 && bang(b.regime[w - 1])).then(|| b.regime[w - 1]);
-            let next = (w + 2 < n && bang(b.regime[w + 1])).then(|| b.regime[w + 1]);
+        if !is_bang(b.regime[w]) && !into_stop(w) && anchored(w, b.regime[w]) != anchored(w + 1, b.regime[w]) {
+            let prev = (w > 0 && is_bang(b.regime[w - 1])).then(|| b.regime[w - 1]);
+            let next = (w + 2 < n && is_bang(b.regime[w + 1])).then(|| b.regime[w + 1]);
             if let Some(r) = if anchored(w + 1, b.regime[w]) { prev.or(next) } else { next.or(prev) } {
                 b.regime[w] = r;
             }
@@ -1054,10 +1076,10 @@ fn relabel(sec: &Section, b: &mut Built, lo: usize, hi: usize) {
     // slightly off the arc) it belongs to that arc
     for w in lo.max(1)..(hi + 1).min(n - 2) {
         let (prev, next) = (b.regime[w - 1], b.regime[w + 1]);
-        if on(w) || on(w + 1) || !bang(prev) || !bang(next) || b.regime[w] == prev || b.regime[w] == next {
+        if on(w) || on(w + 1) || !is_bang(prev) || !is_bang(next) || b.regime[w] == prev || b.regime[w] == next {
             continue;
         }
-        if prev == next || !bang(b.regime[w]) {
+        if prev == next || !is_bang(b.regime[w]) {
             b.regime[w] = prev;
         }
     }
@@ -1065,7 +1087,7 @@ fn relabel(sec: &Section, b: &mut Built, lo: usize, hi: usize) {
     // first meets the trajectory and where the second leaves it)
     for w in lo.max(1)..(hi + 1).min(n - 3) {
         let (prev, next) = (b.regime[w - 1], b.regime[w + 2]);
-        if prev == next && bang(prev) && b.regime[w] != prev && b.regime[w + 1] != prev && !(w..w + 3).any(on) {
+        if prev == next && is_bang(prev) && b.regime[w] != prev && b.regime[w + 1] != prev && !(w..w + 3).any(on) {
             b.regime[w] = prev;
             b.regime[w + 1] = prev;
         }
