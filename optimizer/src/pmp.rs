@@ -2020,6 +2020,28 @@ pub(crate) mod urban {
         (c, force)
     }
 
+    /// One section of the Urban Delivery corridor (v∆, nΣ), solved alone by the PMP and by the
+    /// direct reference with the β that `beta` gives for it: asserts the PMP calls it `solved`
+    /// and that it passes [`crate::pmp::tests::check_necessary_conditions`]; returns both
+    /// solutions for the caller's cost comparison.
+    fn solved_section_and_its_reference(
+        (dv, ns): (f64, f64),
+        sec: u32,
+        beta: impl Fn(&Corridor, &ForceModel) -> crate::pmp::Beta,
+        regen: bool,
+    ) -> (crate::pmp::PmpSolution, crate::pmp::PmpSolution) {
+        use crate::energy_dp::{self, EnergyDpSettings};
+        use crate::pmp::{self, PmpSettings, SectionStatus};
+        let (c, force) = urban_corridor(dv, ns);
+        let part = c.sections(sec, sec);
+        let beta = beta(&part, &force);
+        let p = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), regen)).unwrap();
+        assert_eq!(p.sections[0].status, SectionStatus::Solved, "{:?}", p.sections[0]);
+        crate::pmp::tests::check_necessary_conditions(&part, &force, &beta, &p, regen);
+        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, regen)).unwrap();
+        (p, d)
+    }
+
     /// Real Urban Delivery sections 10–13 of the (4 km/h, 1) corridor at v_s = 35 km/h: a climb
     /// from a stop, a rise of the bounds on a downhill (full power would overshoot the path), a
     /// coast touching K_u at a corner and a 24 m crawl section that must not reach K_u. PMP and
@@ -2131,15 +2153,8 @@ pub(crate) mod urban {
     /// of the DP's cost; measured now +0.0001 %, the DP's speed grid is 0.01 m/s).
     #[test]
     fn full_power_ahead_of_a_step_of_beta_leaves_the_old_plateau_early() {
-        use crate::energy_dp::{self, EnergyDpSettings};
-        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
-        let (c, force) = urban_corridor(1.0, 0.5);
-        let part = c.sections(4, 4);
-        let beta = Beta::from_reference(&part, &force);
-        let p = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), false)).unwrap();
-        assert_eq!(p.sections[0].status, SectionStatus::Solved, "{:?}", p.sections[0]);
-        crate::pmp::tests::check_necessary_conditions(&part, &force, &beta, &p, false);
-        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, false)).unwrap();
+        use crate::pmp::Beta;
+        let (p, d) = solved_section_and_its_reference((1.0, 0.5), 4, |part, force| Beta::from_reference(part, force), false);
         let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
         assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
     }
@@ -2155,15 +2170,8 @@ pub(crate) mod urban {
     /// hold, and the cost is below the DP's (measured −0.019 %: the DP's 0.01 m/s speed grid).
     #[test]
     fn a_coast_touches_a_corner_of_the_lower_bound_exactly() {
-        use crate::energy_dp::{self, EnergyDpSettings};
-        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
-        let (c, force) = urban_corridor(4.0, 1.0);
-        let part = c.sections(25, 25);
-        let beta = Beta::from_reference(&part, &force);
-        let p = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), false)).unwrap();
-        assert_eq!(p.sections[0].status, SectionStatus::Solved, "{:?}", p.sections[0]);
-        crate::pmp::tests::check_necessary_conditions(&part, &force, &beta, &p, false);
-        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, false)).unwrap();
+        use crate::pmp::Beta;
+        let (p, d) = solved_section_and_its_reference((4.0, 1.0), 25, |part, force| Beta::from_reference(part, force), false);
         let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
         assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
     }
@@ -2177,15 +2185,8 @@ pub(crate) mod urban {
     /// 59 km/h on a climb between two arcs of full power.)
     #[test]
     fn an_overshoot_of_the_anchor_is_replaced_by_partial_power() {
-        use crate::energy_dp::{self, EnergyDpSettings};
-        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
-        let (c, force) = urban_corridor(4.0, 1.0);
-        let part = c.sections(11, 11);
-        let beta = Beta::from_reference(&part, &force);
-        let p = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), false)).unwrap();
-        assert_eq!(p.sections[0].status, SectionStatus::Solved, "{:?}", p.sections[0]);
-        crate::pmp::tests::check_necessary_conditions(&part, &force, &beta, &p, false);
-        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, false)).unwrap();
+        use crate::pmp::Beta;
+        let (p, d) = solved_section_and_its_reference((4.0, 1.0), 11, |part, force| Beta::from_reference(part, force), false);
         let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
         assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
     }
@@ -2198,15 +2199,8 @@ pub(crate) mod urban {
     /// the section's net energy is negative, so a relative cost means nothing).
     #[test]
     fn regenerative_links_stay_below_the_regeneration_envelope() {
-        use crate::energy_dp::{self, EnergyDpSettings};
-        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
-        let (c, force) = urban_corridor(4.0, 1.0);
-        let part = c.sections(4, 4);
-        let beta = Beta::Constant(force.beta_for_speed(35.0 / 3.6));
-        let p = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), true)).unwrap();
-        assert_eq!(p.sections[0].status, SectionStatus::Solved, "{:?}", p.sections[0]);
-        crate::pmp::tests::check_necessary_conditions(&part, &force, &beta, &p, true);
-        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, true)).unwrap();
+        use crate::pmp::Beta;
+        let (p, d) = solved_section_and_its_reference((4.0, 1.0), 4, |_, force| Beta::Constant(force.beta_for_speed(35.0 / 3.6)), true);
         let over = p.totals.cost_j - d.totals.cost_j;
         assert!(over < 1e-4 * d.totals.energy_in_j, "PMP cost {over:.0} J above the DP's");
     }
@@ -2221,15 +2215,8 @@ pub(crate) mod urban {
     /// and the cost is not above the DP's (measured 0.07 % below).
     #[test]
     fn the_last_metre_into_a_stop_closes_the_coast_before_it() {
-        use crate::energy_dp::{self, EnergyDpSettings};
-        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
-        let (c, force) = urban_corridor(4.0, 1.0);
-        let part = c.sections(13, 13);
-        let beta = Beta::Constant(force.beta_for_speed(35.0 / 3.6));
-        let p = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), false)).unwrap();
-        assert_eq!(p.sections[0].status, SectionStatus::Solved, "{:?}", p.sections[0]);
-        crate::pmp::tests::check_necessary_conditions(&part, &force, &beta, &p, false);
-        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, false)).unwrap();
+        use crate::pmp::Beta;
+        let (p, d) = solved_section_and_its_reference((4.0, 1.0), 13, |_, force| Beta::Constant(force.beta_for_speed(35.0 / 3.6)), false);
         let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
         assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
     }
@@ -2243,15 +2230,8 @@ pub(crate) mod urban {
     /// the cost is not above the DP's.
     #[test]
     fn a_coast_meeting_the_braking_curve_inside_an_interval_closes_there() {
-        use crate::energy_dp::{self, EnergyDpSettings};
-        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
-        let (c, force) = urban_corridor(4.0, 1.0);
-        let part = c.sections(9, 9);
-        let beta = Beta::Constant(force.beta_for_speed(40.0 / 3.6));
-        let p = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), true)).unwrap();
-        assert_eq!(p.sections[0].status, SectionStatus::Solved, "{:?}", p.sections[0]);
-        crate::pmp::tests::check_necessary_conditions(&part, &force, &beta, &p, true);
-        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, true)).unwrap();
+        use crate::pmp::Beta;
+        let (p, d) = solved_section_and_its_reference((4.0, 1.0), 9, |_, force| Beta::Constant(force.beta_for_speed(40.0 / 3.6)), true);
         let over = p.totals.cost_j - d.totals.cost_j;
         assert!(over < 1e-4 * d.totals.energy_in_j, "PMP cost {over:.0} J above the DP's");
     }
