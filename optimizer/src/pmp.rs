@@ -2236,6 +2236,63 @@ pub(crate) mod urban {
         assert!(over < 1e-4 * d.totals.energy_in_j, "PMP cost {over:.0} J above the DP's");
     }
 
+    /// Section 1 of the (4 km/h, 1) corridor at β of 110 km/h (132 m; K_s far above K_u, the
+    /// sweep of the study reaches such β): full power to K_u (19 km/h), partial power along it,
+    /// a coast from K_u that the builder's shooting leaves 0.9 m into the interval at 1608 m,
+    /// and braking along K_u's braking curve into the stop. The builder's solution closes, but
+    /// the check applied (4.22) of the coast to the whole exit interval (ψ 0.049 lower than the
+    /// builder's 0.996 a metre on) and rejected it; the links that replaced it left ψ 0.02 off
+    /// at the braking curve. The check now holds the label up to the exit inside the interval
+    /// (`Inside::Leave`): `solved` with the builder's coast, the cost is the DP's (measured
+    /// +0.0004 %, the DP's 0.01 m/s speed grid).
+    #[test]
+    fn an_exit_from_the_upper_bound_inside_an_interval_keeps_the_builders_coast() {
+        use crate::pmp::Beta;
+        let (p, d) = solved_section_and_its_reference((4.0, 1.0), 1, |_, force| Beta::Constant(force.beta_for_speed(110.0 / 3.6)), false);
+        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
+        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+    }
+
+    /// Section 12 of the (4 km/h, 1) corridor at β of 110 km/h (144 m): full power along K_l
+    /// (the corridor's own full-power curve from the stop) up to K_l's corner inside the interval
+    /// at 7160 m, a coast down the hill onto K_u, braking along K_u into the stop. The interval
+    /// where full power leaves K_l was labelled a coast (the junction rule for partial arcs), so
+    /// the switch to coasting was not placed inside it and ψ arrived at the coast 0.005 above
+    /// its band. Leaving a bound that a bang arc rode, the interval now keeps that arc and the
+    /// switch is placed inside it (`split`): `solved`, the cost is the DP's (measured +0.0001 %).
+    #[test]
+    fn full_power_leaving_the_lower_bound_switches_inside_the_interval() {
+        use crate::pmp::Beta;
+        let (p, d) = solved_section_and_its_reference((4.0, 1.0), 12, |_, force| Beta::Constant(force.beta_for_speed(110.0 / 3.6)), false);
+        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
+        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+    }
+
+    /// Section 23 of the (4 km/h, 1) corridor at β of 70 km/h (5.8 km): full power up the
+    /// 5 % climb from the stop along K_l, on to 3.141 MJ where a coast takes over 4.8 kJ
+    /// (0.15 %) below K_u = 56 km/h, and the coast rides just under K_u on the gentle downhill
+    /// until it touches K_u where the bound steps up to 75 km/h, 100 m on. The switch point lay
+    /// within the touch tolerance (0.2 % of K) of K_u, so it was taken as a touch where ψ may
+    /// jump, and the full-power climb before it kept no switch to fix its ψ (ψ −3 to −7 on
+    /// full power, `approximate`). A switch is a touch only where K reaches the bound there or
+    /// inside an interval next to it: `solved`, the necessary conditions hold. (The reference
+    /// is the DP on a 0.05 m/s grid, which the PMP must not exceed in cost by more than that
+    /// grid's error: measured 0.034 % below it; 0.007 % below the DP on a 0.002 m/s grid.)
+    #[test]
+    fn a_switch_just_below_the_upper_bound_is_not_a_touch() {
+        use crate::energy_dp::{self, EnergyDpSettings};
+        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
+        let (c, force) = urban_corridor(4.0, 1.0);
+        let part = c.sections(23, 23);
+        let beta = Beta::Constant(force.beta_for_speed(70.0 / 3.6));
+        let p = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), false)).unwrap();
+        assert_eq!(p.sections[0].status, SectionStatus::Solved, "{:?}", p.sections[0]);
+        crate::pmp::tests::check_necessary_conditions(&part, &force, &beta, &p, false);
+        let d = energy_dp::solve(&part, &force, &EnergyDpSettings { dv_mps: 0.05, ..EnergyDpSettings::new(beta, false) }).unwrap();
+        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
+        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K

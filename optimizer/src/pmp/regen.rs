@@ -306,14 +306,54 @@ enum Inside {
     Switch { before: Regime, after: Regime, th: f64, k: f64 },
     /// The interval's bang arc meets a bound a fraction θ into it and rides it from there.
     Meet { th: f64 },
+    /// A partial arc on a bound goes on a fraction θ into the interval and the interval's bang
+    /// arc leaves the bound there (the exit from K_u inside an interval, found by the
+    /// builder's shooting on the exit point).
+    Leave { th: f64 },
 }
 
 /// What happens inside interval w ([`split`], [`meet`]).
 fn inside(sec: &Section, k: &[f64], regime: &[Regime], w: usize) -> Inside {
     match split(sec, k, regime, w) {
         Some((before, after, th, km)) => Inside::Switch { before, after, th, k: km },
-        None => meet(sec, k, regime, w).map_or(Inside::Whole, |th| Inside::Meet { th }),
+        None => match meet(sec, k, regime, w) {
+            Some(th) => Inside::Meet { th },
+            None => leave(sec, k, regime, w).map_or(Inside::Whole, |th| Inside::Leave { th }),
+        },
     }
+}
+
+/// Where a partial arc on a bound is left inside interval w: the interval before is a partial
+/// arc, K(s_w) lies on its bound (as the builder writes it, within 10⁻⁶), the interval carries
+/// a bang regime and K(s_{w+1}) lies off the bound, above where that arc takes K(s_w) over the
+/// whole interval (for K_u; below, for K_l). Returns the fraction θ of the interval still on the
+/// bound (bisection: the arc from the bound at θ against K(s_{w+1})).
+fn leave(sec: &Section, k: &[f64], regime: &[Regime], w: usize) -> Option<f64> {
+    let n = sec.n();
+    if w == 0 || w + 2 >= n || !is_bang(regime[w]) || psi_label(sec, regime[w - 1]).is_none() {
+        return None;
+    }
+    let tight = |a: f64, c: f64| (a - c).abs() <= 1e-6 * c.max(1.0);
+    let (bound, side) = if tight(k[w], sec.path.k_hi[w]) {
+        (&sec.path.k_hi, 1.0)
+    } else if tight(k[w], sec.path.k_lo[w]) {
+        (&sec.path.k_lo, -1.0)
+    } else {
+        return None;
+    };
+    if tight(k[w + 1], bound[w + 1]) {
+        return None;
+    }
+    let len = sec.s(w + 1) - sec.s(w);
+    // > 0 while the bang arc started at θ ends short of K(s_{w+1}) (below it, for K_u)
+    let short = |th: f64| {
+        let kb = bound[w] + th * (bound[w + 1] - bound[w]);
+        (k[w + 1] - integrate_span(sec, w, kb, (1.0 - th) * len, |x| bang_control(sec, regime[w], x))) * side
+    };
+    if short(0.0) <= 0.0 || short(1.0) > 0.0 {
+        return None;
+    }
+    Some(bisect(|th| short(th) > 0.0))
 }
 
 /// A switch inside interval w: the interval carries the bang regime of the arc before it, the
@@ -360,6 +400,11 @@ fn interval_step(sec: &Section, k: &[f64], regime: &[Regime], w: usize, how: Ins
         Inside::Meet { th } => {
             let kb = 0.5 * (k[w] + bound_at(sec, k, w, th));
             adjoint_step(sec, w, kb, regime[w], p, if forward { th * h } else { -th * h })
+        }
+        // the label holds on the bound up to θ, (4.22) on the bang arc from there
+        Inside::Leave { th } => {
+            let ka = if bound_side(sec, k[w], w) > 0.0 { sec.path.k_hi[w] + th * (sec.path.k_hi[w + 1] - sec.path.k_hi[w]) } else { sec.path.k_lo[w] + th * (sec.path.k_lo[w + 1] - sec.path.k_lo[w]) };
+            adjoint_step(sec, w, 0.5 * (ka + k[w + 1]), regime[w], p, if forward { (1.0 - th) * h } else { -(1.0 - th) * h })
         }
         Inside::Whole => adjoint_step(sec, w, 0.5 * (k[w] + k[w + 1]), regime[w], p, if forward { h } else { -h }),
     }
@@ -502,7 +547,23 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
         let left = if a == 0 { None } else { label(b.regime[a - 1]).map(|l| (l, close(l, bound(a), a, false))) };
         let right = if e >= n - 1 { None } else { label(b.regime[e]).map(|l| (l, close(l, bound(e), e - 1, true))) };
         // touches of a bound inside the run: one point per stretch near the bound (the closest),
-        // stretches joined to the run's ends belong to those ends
+        // stretches joined to the run's ends belong to those ends. Where the closest point is a
+        // switch between two bang arcs, it is a touch only if K reaches the bound there or
+        // inside an interval next to it (a parabola through the distances at w − 1, w, w + 1):
+        // an arc that turns within 2·10⁻³ of K_u at a switch without reaching it (full power to
+        // a coast just below K_u at a high β) has no jump of ψ there, the switch holds ψ at its
+        // threshold
+        let reaches = |w: usize, side: f64| {
+            let d = |x: usize| if side > 0.0 { sec.path.k_hi[x] - b.k[x] } else { b.k[x] - sec.path.k_lo[x] };
+            let tol = 1e-6 * b.k[w].max(1.0) + 1.0;
+            if w == 0 || w + 1 >= n {
+                return d(w) <= tol;
+            }
+            let (dm, d0, dp) = (d(w - 1), d(w), d(w + 1));
+            let c = dm - 2.0 * d0 + dp;
+            let least = if c > 0.0 { d0 - (dp - dm).powi(2) / (8.0 * c) } else { d0 };
+            least.min(d0) <= tol
+        };
         let mut cuts = vec![(a, 0.0)];
         let mut p = a;
         while p <= e {
@@ -518,7 +579,7 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
                 }
                 q += 1;
             }
-            if p > a && q <= e {
+            if p > a && q <= e && (reaches(best, side) || b.regime[best] == b.regime[best - 1]) {
                 cuts.push((best, side));
             }
             p = q;
@@ -1064,7 +1125,11 @@ fn relabel(sec: &Section, b: &mut Built, lo: usize, hi: usize) {
         if !is_bang(b.regime[w]) && !into_stop(w) && anchored(w, b.regime[w]) != anchored(w + 1, b.regime[w]) {
             let prev = (w > 0 && is_bang(b.regime[w - 1])).then(|| b.regime[w - 1]);
             let next = (w + 2 < n && is_bang(b.regime[w + 1])).then(|| b.regime[w + 1]);
-            if let Some(r) = if anchored(w + 1, b.regime[w]) { prev.or(next) } else { next.or(prev) } {
+            // (leaving a bound that a bang arc rode — full power along K_l, the corridor's own
+            // full-power curve — the interval is a switch between that arc and the next, which
+            // [`split`] places inside it)
+            let rode = w > 0 && prev.is_some() && next.is_some() && on(w - 1) && on(w) && !on(w + 1);
+            if let Some(r) = if anchored(w + 1, b.regime[w]) || rode { prev.or(next) } else { next.or(prev) } {
                 b.regime[w] = r;
             }
         }
