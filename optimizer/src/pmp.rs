@@ -525,6 +525,16 @@ fn rhs(force: &ForceModel, regen: bool, beta: f64, grade: f64, k: f64, psi: f64)
     (dk, adjoint_rate(force, regen, beta, k, psi, [dft, dfbr, dfbl]))
 }
 
+/// [`rhs`] with the control of the regime that ψ = `rep` selects (for integration steps that
+/// must not blend the forces of two arcs) and the adjoint rate at the actual ψ.
+#[inline]
+fn rhs_held(force: &ForceModel, regen: bool, beta: f64, grade: f64, k: f64, psi: f64, rep: f64) -> (f64, f64) {
+    let (_, [ft, fbr, fbl, dft, dfbr, dfbl]) = control_for_psi(force, regen, rep, k);
+    let kk = k.max(1.0);
+    let dk = ft + fbr + fbl + force.environment_force(kk, grade);
+    (dk, adjoint_rate(force, regen, beta, k, psi, [dft, dfbr, dfbl]))
+}
+
 /// dψ/ds of (4.22) off the constraints at K with the force derivatives
 /// [∂F_t/∂K, ∂F_br/∂K, ∂F_bl/∂K] of the regime in force.
 #[inline]
@@ -688,20 +698,36 @@ impl Section<'_> {
             let g = self.c.grade[i];
             let beta = 0.5 * (self.beta.at(i) + self.beta.at(i + 1));
             for sub in 0..nsub {
-                let f = |k: f64, p: f64| -> (f64, f64) {
-                    if forced_full_power {
-                        let kk = k.max(1.0);
-                        (self.force.max_tractive_force(kk) + self.force.environment_force(kk, g), 0.0)
-                    } else {
-                        rhs(self.force, self.regen, beta, g, k, p)
-                    }
+                // one RK4 step of (4.1) and (4.22) over h from (k, p) with the control of the
+                // regime that ψ = rep selects held fixed: the control switches where ψ crosses a
+                // threshold, and RK4 stages on either side of a switch would blend two arcs
+                let step = |k: f64, p: f64, h: f64, rep: f64| -> (f64, f64) {
+                    let f = |k: f64, p: f64| -> (f64, f64) {
+                        if forced_full_power {
+                            let kk = k.max(1.0);
+                            (self.force.max_tractive_force(kk) + self.force.environment_force(kk, g), 0.0)
+                        } else {
+                            rhs_held(self.force, self.regen, beta, g, k, p, rep)
+                        }
+                    };
+                    let (a1, b1) = f(k, p);
+                    let (a2, b2) = f(k + 0.5 * h * a1, p + 0.5 * h * b1);
+                    let (a3, b3) = f(k + 0.5 * h * a2, p + 0.5 * h * b2);
+                    let (a4, b4) = f(k + h * a3, p + h * b3);
+                    ((k + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)).max(0.0), p + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4))
                 };
-                let (a1, b1) = f(k, psi);
-                let (a2, b2) = f(k + 0.5 * h * a1, psi + 0.5 * h * b1);
-                let (a3, b3) = f(k + 0.5 * h * a2, psi + 0.5 * h * b2);
-                let (a4, b4) = f(k + h * a3, psi + h * b3);
-                let kn = (k + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)).max(0.0);
-                let pn = psi + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4);
+                let (mut kn, mut pn) = step(k, psi, h, psi);
+                // ψ crossing γ_r (coasting ↔ full regeneration) does not end the run: the step
+                // is split where it crosses (linear estimate) and goes on with the new control
+                // (ψ crossing 1 or 0 ends the run at the event below)
+                if !forced_full_power && self.regen {
+                    let gamma = self.force.gamma_r;
+                    if (psi - gamma) * (pn - gamma) < 0.0 {
+                        let x = ((psi - gamma) / (psi - pn)).clamp(0.0, 1.0);
+                        let (km, pm) = step(k, psi, x * h, psi);
+                        (kn, pn) = step(km, pm, (1.0 - x) * h, pn);
+                    }
+                }
                 let fr_a = frac + (1.0 - frac) * sub as f64 / nsub as f64;
                 let fr_b = frac + (1.0 - frac) * (sub + 1) as f64 / nsub as f64;
                 // events, located by linear interpolation inside the substep
@@ -2289,6 +2315,22 @@ pub(crate) mod urban {
         assert_eq!(p.sections[0].status, SectionStatus::Solved, "{:?}", p.sections[0]);
         crate::pmp::tests::check_necessary_conditions(&part, &force, &beta, &p, false);
         let d = energy_dp::solve(&part, &force, &EnergyDpSettings { dv_mps: 0.05, ..EnergyDpSettings::new(beta, false) }).unwrap();
+        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
+        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+    }
+
+    /// Section 9 of the (4 km/h, 1) corridor at β of 90 km/h (72 m): partial power along K_u,
+    /// a coast up the hill from K_u, braking along K_u's braking curve into the stop. The coast
+    /// meets the braking curve where ψ reaches 0, and the RK4 steps of the shooting blended the
+    /// coast with full braking across that point: the early side of the shot lost 11 kJ in
+    /// 0.12 m and passed under K_u, the residual jumped from +0.020 to −0.032 and the section
+    /// was `approximate`. Each step now holds the control of the regime it starts in (split
+    /// where ψ crosses γ_r, which does not end a run): `solved`, the cost is the DP's
+    /// (measured +0.0016 %, the DP's 0.01 m/s speed grid).
+    #[test]
+    fn a_shot_coast_is_not_blended_with_the_braking_arc_it_meets() {
+        use crate::pmp::Beta;
+        let (p, d) = solved_section_and_its_reference((4.0, 1.0), 9, |_, force| Beta::Constant(force.beta_for_speed(90.0 / 3.6)), false);
         let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
         assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
     }
