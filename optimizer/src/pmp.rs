@@ -1925,7 +1925,8 @@ pub(crate) mod tests {
             let h = c.s_m[i] - c.s_m[i - 1];
             let smooth = (i >= 2 && ((per_m(i - 1) - per_m(i)) * h).abs() < 0.02) || (i + 1 < c.len() && ((per_m(i + 1) - per_m(i)) * h).abs() < 0.02);
             // or the step is the one (4.22) itself gives over the interval (within 0.02)
-            let follows_4_22 = (jump - adjoint_step(c, f, beta, regen, sol, i - 1)).abs() < 0.02;
+            let step = adjoint_step(c, f, beta, regen, sol, i - 1);
+            let follows_4_22 = (jump - step).abs() < 0.02;
             if jump.abs() < 0.02 || inside_full || smooth || follows_4_22 || sol.k_j[i] < f.kinetic_energy(1.0) {
                 continue;
             }
@@ -1933,6 +1934,13 @@ pub(crate) mod tests {
             let near = |a: f64, b: f64| (a - b).abs() <= 2e-3 * b.max(1.0);
             let on_upper = near(sol.k_j[i], ku) || near(sol.k_j[i - 1], f.kinetic_energy(c.v_hi_mps[i - 1]));
             let on_lower = near(sol.k_j[i], kl) || near(sol.k_j[i - 1], f.kinetic_energy(c.v_lo_mps[i - 1]));
+            // an arc that meets a bound inside the interval (or leaves one inside it) changes ψ
+            // by (4.22) over the part of the interval off the bound only: a fraction θ ∈ [0, 1]
+            // of the whole interval's step, with its sign
+            let part_of_step = (on_upper || on_lower) && step != 0.0 && (-1e-9..=1.0 + 1e-9).contains(&(jump / step));
+            if part_of_step {
+                continue;
+            }
             assert!((on_upper && jump > 0.0) || (on_lower && jump < 0.0), "ψ jumps by {jump} at s = {} off a bound or with the wrong sign", c.s_m[i]);
         }
     }
@@ -2331,6 +2339,22 @@ pub(crate) mod urban {
     fn a_shot_coast_is_not_blended_with_the_braking_arc_it_meets() {
         use crate::pmp::Beta;
         let (p, d) = solved_section_and_its_reference((4.0, 1.0), 9, |_, force| Beta::Constant(force.beta_for_speed(90.0 / 3.6)), false);
+        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
+        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+    }
+
+    /// Section 21 of the (4 km/h, 1) corridor at β of 110 km/h (108 m): full power from the stop,
+    /// a coast from 0.7 m into the interval at 14107 m (the builder's shot) down onto K_u,
+    /// braking and partial power along K_u, and a coast into K_u's braking curve. The builder
+    /// labels the exit interval with the coast and writes ψ = 1 at its start; the check applied
+    /// the coast's (4.22) to the whole interval (ψ 0.037 off) and the links that replaced the
+    /// builder's solution left ψ 0.05 off at the last coast. The check now runs (4.22) of the
+    /// coast from the switch inside the interval: `solved` with the builder's solution, the
+    /// cost is the DP's (measured +0.0004 %).
+    #[test]
+    fn a_switch_the_builder_shot_inside_an_interval_passes_the_check() {
+        use crate::pmp::Beta;
+        let (p, d) = solved_section_and_its_reference((4.0, 1.0), 21, |_, force| Beta::Constant(force.beta_for_speed(110.0 / 3.6)), false);
         let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
         assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
     }

@@ -365,7 +365,12 @@ fn split(sec: &Section, k: &[f64], regime: &[Regime], w: usize) -> Option<(Regim
     if w + 2 >= n || !is_bang(regime[w]) || !is_bang(regime[w + 1]) || regime[w] == regime[w + 1] {
         return None;
     }
-    let (ra, rb) = (regime[w], regime[w + 1]);
+    split_arcs(sec, k, w, regime[w], regime[w + 1]).map(|(th, km)| (regime[w], regime[w + 1], th, km))
+}
+
+/// A switch from bang arc `ra` to bang arc `rb` inside interval w: K(s_{w+1}) strictly between
+/// where the two arcs take K(s_w) over the whole interval. Returns (θ, K at the switch).
+fn split_arcs(sec: &Section, k: &[f64], w: usize, ra: Regime, rb: Regime) -> Option<(f64, f64)> {
     let len = sec.s(w + 1) - sec.s(w);
     let at = |th: f64| {
         let km = integrate_span(sec, w, k[w], th * len, |x| bang_control(sec, ra, x));
@@ -377,7 +382,7 @@ fn split(sec: &Section, k: &[f64], regime: &[Regime], w: usize) -> Option<(Regim
         return None;
     }
     let th = bisect(|th| (at(th).0 - target) * (k1 - k0) < 0.0);
-    Some((ra, rb, th, at(th).1))
+    Some((th, at(th).1))
 }
 
 /// The change of ψ by (4.22) over interval w from ψ = p at its start (forward) or at its end
@@ -741,7 +746,24 @@ pub(super) fn verify(sec: &Section, b: &Built) -> Option<(f64, usize)> {
         }
         // a partial arc holds its label
         let step = if psi_label(sec, r0).is_some() { 0.0 } else { interval_step(sec, &b.k, &b.regime, w - 1, inside(sec, &b.k, &b.regime, w - 1), b.psi[w - 1], true) };
+        // an interval the builder labels with the arc after a switch inside it (its exit from
+        // full power, shot to a fraction θ of the interval, with ψ at the threshold written at
+        // the interval's start): (4.22) of that arc from the threshold over the rest of it
+        let at_threshold = |ra: Regime, rb: Regime, p: f64| {
+            let ((la, ha), (lb, hb)) = (psi_band(sec, ra), psi_band(sec, rb));
+            [la, ha].iter().any(|&x| (x == lb || x == hb) && (p - x).abs() <= PSI_TOL)
+        };
+        let from_switch = (w >= 2 && is_bang(b.regime[w - 2]) && is_bang(r0) && b.regime[w - 2] != r0 && at_threshold(b.regime[w - 2], r0, b.psi[w - 1]))
+            .then(|| split_arcs(sec, &b.k, w - 1, b.regime[w - 2], r0))
+            .flatten()
+            .map(|(th, km)| {
+                let h = (1.0 - th) * (sec.s(w) - sec.s(w - 1));
+                b.psi[w - 1] + adjoint_step(sec, w - 1, 0.5 * (km + b.k[w]), r0, b.psi[w - 1], h)
+            });
         let jump = b.psi[w] - b.psi[w - 1];
+        if from_switch.is_some_and(|x| (b.psi[w] - x).abs() <= 0.02) {
+            continue;
+        }
         if (jump - step).abs() <= 0.02 {
             continue;
         }
