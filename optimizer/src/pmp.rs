@@ -861,6 +861,7 @@ macro_rules! trace {
 }
 
 /// Builder of one section's trajectory.
+#[derive(Clone)]
 struct Built {
     k: Vec<f64>,
     psi: Vec<f64>,
@@ -2355,6 +2356,21 @@ pub(crate) mod urban {
     fn a_switch_the_builder_shot_inside_an_interval_passes_the_check() {
         use crate::pmp::Beta;
         let (p, d) = solved_section_and_its_reference((4.0, 1.0), 21, |_, force| Beta::Constant(force.beta_for_speed(110.0 / 3.6)), false);
+        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
+        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+    }
+
+    /// Section 6 of the (4 km/h, 1) corridor at β of 90 km/h (288 m): the builder left a coast
+    /// onto K_u in the middle open, so the links rebuilt the section, and their last coast left
+    /// K_s on the grid at 4670 m, 0.75 m too early: it met K_u's braking curve with ψ 0.037
+    /// below 0 (the coast's ψ moves 0.05 per metre near the stop). The exit is now shot off the
+    /// grid along the partial arc until the coast meets the braking curve with ψ = 0
+    /// (`refine_exits`): `solved`, the necessary conditions hold, the cost is not above the DP's
+    /// (measured 0.012 % below it: the DP's 0.01 m/s speed grid).
+    #[test]
+    fn a_grid_exit_into_the_braking_curve_is_shot_off_the_grid() {
+        use crate::pmp::Beta;
+        let (p, d) = solved_section_and_its_reference((4.0, 1.0), 6, |_, force| Beta::Constant(force.beta_for_speed(90.0 / 3.6)), false);
         let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
         assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
     }

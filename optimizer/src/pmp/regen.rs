@@ -187,6 +187,8 @@ pub(super) fn close_psi(sec: &Section, b: &mut Built) {
     relabel(sec, &mut whole, 0, n - 1);
     if reconstruct_psi(sec, &mut whole, 0, n - 1).is_none() {
         *b = whole;
+    } else if let Some(refined) = refine_exits(sec, &whole) {
+        *b = refined;
     }
     if b.status == SectionStatus::Solved {
         // (a K that jumps, or falls below K_l, is no solution whatever its ψ)
@@ -196,6 +198,147 @@ pub(super) fn close_psi(sec: &Section, b: &mut Built) {
             b.status = SectionStatus::Approximate { at_s_m: sec.s(w), residual };
         }
     }
+}
+
+/// Exit points off the grid, shot on ψ: a run of one bang arc from a partial arc whose label
+/// fixes ψ at the exit (off the bounds, or on a bound whose allowed jump would leave the arc's
+/// band: leaving partial power on K_u into a coast) to a partial arc on a bound that fixes ψ at
+/// the meeting (entering a braking arc of K_u from a coast). Links from grid points place the
+/// exit on the grid, and on short arcs near a stop (ψ' ∝ K^(−3/2)) the metre between two grid
+/// points moves ψ at the meeting by 0.03–0.1. The exit is moved along the partial arc by up to
+/// one interval either way to where the arc, integrated with (4.22), meets the bound with ψ at
+/// its label (bisection), K between the exit and the meeting rewritten from the arc and K on
+/// the bound from there. Returns the section with its ψ rebuilt when that closes it, is
+/// feasible and costs no more than 10⁻⁴ of the section above the trajectory it replaces.
+fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
+    let n = sec.n();
+    let total = |k: &[f64]| (0..n - 1).map(|w| interval(sec.c, sec.i0 + w, sec.i0 + w + 1, k[w], k[w + 1], sec.force, sec.beta, sec.regen).cost).sum::<f64>();
+    let c0 = total(&b.k);
+    let mut cur = b.clone();
+    let mut changed = false;
+    let mut a = 1;
+    while a + 2 < n {
+        let r = cur.regime[a];
+        let (Some(l0), true) = (psi_label(sec, cur.regime[a - 1]), is_bang(r)) else {
+            a += 1;
+            continue;
+        };
+        let mut e = a;
+        while e < n - 1 && cur.regime[e] == r {
+            e += 1;
+        }
+        let next = a;
+        a = e.max(a + 1);
+        let Some(l1) = (e < n - 1).then(|| psi_label(sec, cur.regime[e])).flatten() else { continue };
+        // the ends must be closed: ψ = l0 after the exit, ψ = l1 at the meeting (4.32 allows no
+        // jump into the arc's band there)
+        let (lo_b, hi_b) = psi_band(sec, r);
+        let side_a = bound_side(sec, cur.k[next], next);
+        let side_e = bound_side(sec, cur.k[e], e);
+        let closed = |l: f64, up: f64| up == 0.0 || (up > 0.0 && hi_b <= l + 1e-12) || (up < 0.0 && lo_b >= l - 1e-12);
+        if side_e == 0.0 || !closed(l0, side_a) || !closed(l1, -side_e) {
+            continue;
+        }
+        let bound_e = |w: usize, f: f64| {
+            let v = if side_e > 0.0 { &sec.path.k_hi } else { &sec.path.k_lo };
+            v[w] + f * (v[(w + 1).min(n - 1)] - v[w])
+        };
+        let anchor = |w: usize, f: f64| match side_a {
+            x if x > 0.0 => sec.path.k_hi[w] + f * (sec.path.k_hi[(w + 1).min(n - 1)] - sec.path.k_hi[w]),
+            x if x < 0.0 => sec.path.k_lo[w] + f * (sec.path.k_lo[(w + 1).min(n - 1)] - sec.path.k_lo[w]),
+            _ => cur.k[next],
+        };
+        // the arc from exit x (grid offset + fraction): K at the grid points it passes, and the
+        // meeting (offset + fraction, ψ there), or None when it leaves the corridor first
+        let shoot = |x: f64| -> Option<(Vec<(usize, f64)>, f64, f64)> {
+            let (mut w, mut f) = (x.floor() as usize, x - x.floor());
+            let (mut k, mut p) = (anchor(w, f), l0);
+            let mut pts = Vec::new();
+            while w + 1 < n && w <= e + 2 {
+                let len = sec.s(w + 1) - sec.s(w);
+                let rem = (1.0 - f) * len;
+                let nsub = (rem / sec.h_max).ceil().max(1.0) as usize;
+                let h = rem / nsub as f64;
+                for j in 0..nsub {
+                    let kn = integrate_span(sec, w, k, h, |y| bang_control(sec, r, y));
+                    let pn = p + adjoint_step(sec, w, 0.5 * (k + kn), r, p, h);
+                    let fa = f + (1.0 - f) * j as f64 / nsub as f64;
+                    let fb = f + (1.0 - f) * (j + 1) as f64 / nsub as f64;
+                    let (ga, gb) = ((k - bound_e(w, fa)) * side_e, (kn - bound_e(w, fb)) * side_e);
+                    if gb >= 0.0 {
+                        let t = if ga < 0.0 { ga / (ga - gb) } else { 0.0 };
+                        return Some((pts, w as f64 + fa + (fb - fa) * t, p + (pn - p) * t));
+                    }
+                    if kn < sec.path.k_lo[w.min(n - 1)].min(sec.path.k_lo[(w + 1).min(n - 1)]) * (1.0 - 1e-6) - 1.0 || kn > sec.path.k_hi[w].max(sec.path.k_hi[(w + 1).min(n - 1)]) * (1.0 + 1e-6) + 1.0 {
+                        return None;
+                    }
+                    (k, p) = (kn, pn);
+                }
+                w += 1;
+                f = 0.0;
+                pts.push((w, k));
+            }
+            None
+        };
+        let res = |x: f64| shoot(x).map(|(_, _, p)| p - l1);
+        // a bracket next to the grid exit, the nearer side first
+        let grid = next as f64;
+        let lo_x = (grid - 1.0).max(1.0);
+        let hi_x = (grid + 1.0).min((e - 1) as f64);
+        let Some(r0) = res(grid) else { continue };
+        let mut bracket = None;
+        for &(u, v) in &[(lo_x, grid), (grid, hi_x)] {
+            if v <= u {
+                continue;
+            }
+            let (ru, rv) = if u == grid { (Some(r0), res(v)) } else { (res(u), Some(r0)) };
+            if let (Some(ru), Some(rv)) = (ru, rv) {
+                if ru * rv <= 0.0 {
+                    bracket = Some((u, v, ru));
+                    break;
+                }
+            }
+        }
+        let Some((mut u, mut v, ru)) = bracket else { continue };
+        for _ in 0..40 {
+            let m = 0.5 * (u + v);
+            match res(m) {
+                Some(rm) if rm * ru > 0.0 => u = m,
+                Some(_) => v = m,
+                None => break,
+            }
+        }
+        let x = 0.5 * (u + v);
+        let Some((pts, meet, _)) = shoot(x) else { continue };
+        let mut t = cur.k.clone();
+        let first = x.floor() as usize;
+        // K on the partial arc up to the exit, on the arc to the meeting, on the bound after it
+        for w in next.min(first + 1)..=first {
+            t[w] = anchor(w, 0.0);
+        }
+        for &(w, k) in &pts {
+            t[w] = k;
+        }
+        for w in (meet.ceil() as usize).max(first + 1)..=e.max(meet.ceil() as usize).min(n - 1) {
+            t[w] = bound_e(w, 0.0);
+        }
+        let mut trial = Built { k: t, psi: vec![f64::NAN; n], regime: cur.regime.clone(), links: cur.links, status: SectionStatus::Solved };
+        relabel(sec, &mut trial, 0, n - 1);
+        cur = trial;
+        changed = true;
+    }
+    if !changed {
+        return None;
+    }
+    let mut out = cur;
+    out.psi = vec![f64::NAN; n];
+    relabel(sec, &mut out, 0, n - 1);
+    let closes = reconstruct_psi(sec, &mut out, 0, n - 1).is_none();
+    let feasible = (0..n).all(|w| feasibility_gap(sec, &out.k, w) == 0.0);
+    (closes && feasible && total(&out.k) <= c0 + 1e-4 * c0.abs()).then(|| {
+        out.links += 1;
+        out
+    })
 }
 
 /// Tolerance on ψ of the reconstruction: bands, switch thresholds and closed ends (the band
