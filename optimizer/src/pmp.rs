@@ -772,7 +772,10 @@ impl Section<'_> {
                 // builder's); a shortfall within LOWER_TOL of it is that integrator's error
                 let tol_l = |kl: f64| if forced_full_power { LOWER_TOL * kl + 1.0 } else { 1e-6 * scale_k };
                 let (kla, klb) = (self.k_lo_at(w, fr_a), self.k_lo_at(w, fr_b));
-                if let Some(x) = cross(kla - k - tol_l(kla), klb - kn - tol_l(klb)) {
+                // (a run that starts below K_l, an exit interpolated between grid points of a
+                // stretch that leaves K_l, is below it at once: no crossing inside the step)
+                let (la, lb) = (kla - k - tol_l(kla), klb - kn - tol_l(klb));
+                if let Some(x) = cross(la, lb).or_else(|| (la >= 0.0).then_some(0.0)) {
                     consider(x, Event::Lower);
                 }
                 if let Some((x, e)) = best {
@@ -2375,6 +2378,30 @@ pub(crate) mod urban {
         assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
     }
 
+    /// Section 25 of the benchmark corridor (1 km/h, 0.5; β per subsection) with RK4 steps of
+    /// 1 m (the study's `--h-max-m 1.0`): the climb at 24 930 m that full power cannot take at
+    /// K_l without a run-up. The builder's bisection on the coast's exit converged on a stretch
+    /// leaving K_l, where the exit K interpolated between grid points starts below K_l: no
+    /// crossing inside a step, so no Lower event, and the coast ran 1.4 MJ under K_l to K_u
+    /// 950 m on (energy 6.8 % below the DP's, infeasible, `approximate`; the benchmark of the
+    /// study fell by 1.5 MJ and (1, 0.5) "saved" −0.9 %). A run that starts below K_l now meets
+    /// it at once: `solved`, the necessary conditions hold, the cost is not above the DP's.
+    #[test]
+    fn a_run_that_starts_below_the_lower_bound_meets_it_at_once() {
+        use crate::energy_dp::{self, EnergyDpSettings};
+        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
+        let (c, force) = urban_corridor(1.0, 0.5);
+        let part = c.sections(25, 25);
+        let beta = Beta::from_reference(&part, &force);
+        let p = pmp::solve(&part, &force, &PmpSettings { h_max_m: 1.0, ..PmpSettings::new(beta.clone(), false) }).unwrap();
+        assert_eq!(p.sections[0].status, SectionStatus::Solved, "{:?}", p.sections[0]);
+        crate::pmp::tests::check_necessary_conditions(&part, &force, &beta, &p, false);
+        let d = energy_dp::solve(&part, &force, &EnergyDpSettings { dv_mps: 0.05, ..EnergyDpSettings::new(beta, false) }).unwrap();
+        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
+        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+        assert!(p.totals.max_traction_excess_n <= 1.0, "traction excess {} N", p.totals.max_traction_excess_n);
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K
@@ -2587,7 +2614,11 @@ pub(crate) mod urban {
         };
         let beta = if std::env::var("BENCH").is_ok() { Beta::from_reference(&c, &force) } else { Beta::Constant(force.beta_for_speed(vs / 3.6)) };
         let t0 = std::time::Instant::now();
-        let p = pmp::solve(&c, &force, &PmpSettings::new(beta.clone(), regen)).unwrap();
+        let mut st = PmpSettings::new(beta.clone(), regen);
+        if let Some(h) = std::env::var("HMAX").ok().and_then(|x| x.parse().ok()) {
+            st.h_max_m = h;
+        }
+        let p = pmp::solve(&c, &force, &st).unwrap();
         let tp = t0.elapsed().as_secs_f64();
         let cache = format!("/tmp/pmp-dpcache-{name}-{dv}-{ns}-{vs}-{regen}-{}-{:?}-{:?}-{}.txt", std::env::var("BENCH").is_ok(), std::env::var("FIRST").ok(), std::env::var("LAST").ok(), std::env::var("DPDV").unwrap_or_default());
         let dpdv: f64 = std::env::var("DPDV").ok().and_then(|x| x.parse().ok()).unwrap_or(0.01);
