@@ -115,11 +115,21 @@
 //!   corner), arcs back to the anchor held there, with regeneration arcs kept below the
 //!   regeneration envelope and arcs to the singular arc K_sr of (4.29b).
 //!
+//! * **High β** (the study's sweep: K_s above K_u on most of a cycle, v_s up to 110 km/h).
+//!   The builder's runs hold each RK4 step's control fixed (split where ψ crosses γ_r): a step
+//!   across ψ = 0 blended a coast with full braking and made the shot's residual jump without a
+//!   root; a run that starts below K_l meets it at once (an exit interpolated between grid
+//!   points of a stretch leaving K_l); a switch within the touch tolerance of K_u is a touch only
+//!   if K reaches the bound; exits from a partial arc inside an interval are checked from the
+//!   exit (`Inside::Leave` in `pmp::regen`, and the builder's labelling of a shot full-power
+//!   exit); and where the rebuild of ψ does not close, a coast's exit into a braking arc of K_u
+//!   is shot off the grid (`pmp::regen::refine_exits`).
+//!
 //! On the whole Urban Delivery cycle at (4 km/h, 1) every section is `solved` without
 //! regeneration at β of 35 and 40 km/h, on the benchmark corridor and with β per subsection
 //! (session 6; 18–19 before session 5), and 25 of 26 with regeneration at both β (10 before
-//! session 5). The one left agrees with [`crate::energy_dp`] in cost (0.3 kJ below it); what it
-//! is is listed in the README ("Why sections end `approximate`").
+//! session 5); at β of 55, 70 and 90 km/h every section without regeneration, at 110 km/h 24 of
+//! 26 (session 7). What is left is listed in the README ("Why sections end `approximate`").
 //!
 //! Totals are computed from the K(s) samples on the corridor grid by [`evaluate`]: per interval
 //! the mean control u = ΔK/Δs − F_env(K̄), split into traction, regeneration and friction braking,

@@ -38,7 +38,13 @@
 //! leaves `approximate`. In the rebuild of ψ and its check, an interval with a switch between
 //! two bang arcs inside it, or where an arc meets a bound inside it, carries (4.22) on each part
 //! for its fraction ([`split`], [`meet`]), and the last interval into a stop keeps its partial
-//! arc (a coast meets K_u's braking curve inside it: ψ = 0, or γ_r, there closes the coast). The DP of
+//! arc (a coast meets K_u's braking curve inside it: ψ = 0, or γ_r, there closes the coast); a
+//! partial arc on a bound left inside an interval holds its label up to the exit ([`leave`]),
+//! and an interval that a bang arc riding a bound (full power along K_l) leaves keeps that arc,
+//! so the switch is placed inside it. A stretch within the touch tolerance (2·10⁻³ of K) of a
+//! bound whose closest point is a switch is a touch only if K reaches the bound there or inside
+//! an interval next to it. Where the rebuild still does not close, a coast's exit into a
+//! braking arc of a bound is shot off the grid on ψ ([`refine_exits`]). The DP of
 //! [`crate::energy_dp`] finds the same structure on Urban Delivery: full regeneration down to
 //! K_l where v_lo steepens, friction along K_l, full regeneration again into the stop.
 
