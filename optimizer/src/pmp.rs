@@ -123,13 +123,15 @@
 //!   if K reaches the bound; exits from a partial arc inside an interval are checked from the
 //!   exit (`Inside::Leave` in `pmp::regen`, and the builder's labelling of a shot full-power
 //!   exit); and where the rebuild of ψ does not close, a coast's exit into a braking arc of K_u
-//!   is shot off the grid (`pmp::regen::refine_exits`).
+//!   is shot off the grid (`pmp::regen::refine_exits`); where holding K_u starts or stops
+//!   needing braking is a corner of the corner links (a coast touches K_u there).
 //!
 //! On the whole Urban Delivery cycle at (4 km/h, 1) every section is `solved` without
 //! regeneration at β of 35 and 40 km/h, on the benchmark corridor and with β per subsection
-//! (session 6; 18–19 before session 5), and 25 of 26 with regeneration at both β (10 before
-//! session 5); at β of 55, 70 and 90 km/h every section without regeneration, at 110 km/h 24 of
-//! 26 (session 7). What is left is listed in the README ("Why sections end `approximate`").
+//! (session 6; 18–19 before session 5), and with regeneration at both β (session 7; 25 in
+//! session 6, 10 before session 5); at β of 55, 70 and 90 km/h every section without
+//! regeneration, at 110 km/h 24 of 26 (session 7). What is left is listed in the README ("Why
+//! sections end `approximate`").
 //!
 //! Totals are computed from the K(s) samples on the corridor grid by [`evaluate`]: per interval
 //! the mean control u = ΔK/Δs − F_env(K̄), split into traction, regeneration and friction braking,
@@ -2412,6 +2414,21 @@ pub(crate) mod urban {
         assert!(p.totals.max_traction_excess_n <= 1.0, "traction excess {} N", p.totals.max_traction_excess_n);
     }
 
+    /// Section 13 of the (1 km/h, 1) corridor at β of 94 km/h (24 m crawl): full power from the
+    /// stop, and K_u = 11 km/h needs braking to be held on the 1.3 % downhill up to 7290 m, not
+    /// after it. The extremal switches to coasting inside the interval at 7288 m and coasts
+    /// onto K_u exactly where holding it stops needing braking (a touch, ψ may jump up, 4.32);
+    /// full power reached K_u a metre early and braked 1.7 kN to hold it (+1.4 kJ, 0.1 % above
+    /// the DP, `approximate` with ψ 0.9 off). Where braking on K_u starts or stops is now a
+    /// corner of the corner links: `solved`, the cost is the DP's (measured 0.004 % below it).
+    #[test]
+    fn a_coast_touches_k_u_where_holding_it_stops_needing_braking() {
+        use crate::pmp::Beta;
+        let (p, d) = solved_section_and_its_reference((1.0, 1.0), 13, |_, force| Beta::Constant(force.beta_for_speed(94.05 / 3.6)), false);
+        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
+        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K
@@ -2485,9 +2502,9 @@ pub(crate) mod urban {
     /// regeneration at v_s = 35 km/h, solved one by one: ψ rebuilt by `pmp::regen` after its
     /// links — labels on partial arcs, bands on bang arcs, jumps only on a bound with the sign
     /// of 4.32. ~40 s in release (26 regenerative solves); run with `--ignored`. Measured:
-    /// 25 of 26 sections `solved`, all pass (10 solved and 1 failing in session 4, 22 at the
-    /// end of session 5). The one left, section 22, is `approximate`: a coast up to K_u whose ψ
-    /// sits 0.007 below γ_r (issue 5, README).
+    /// 26 of 26 sections `solved`, all pass (10 solved and 1 failing in session 4, 22 at the
+    /// end of session 5, 25 in session 6: section 22's coast up to K_u, whose ψ sat 0.007 below
+    /// γ_r, now touches K_u where holding it stops needing braking — a corner link).
     #[test]
     #[ignore = "slow (26 regenerative solves, ~80 s release); run with --ignored"]
     fn necessary_conditions_hold_on_every_solved_urban_delivery_section_with_regen() {
@@ -2507,7 +2524,7 @@ pub(crate) mod urban {
             }
         }
         println!("{solved} of 26 sections solved with regeneration; conditions fail on {failed:?}");
-        assert!(solved >= 25, "{solved} solved");
+        assert_eq!(solved, 26, "{solved} solved");
         assert!(failed.is_empty(), "necessary conditions fail on sections {failed:?}");
     }
 

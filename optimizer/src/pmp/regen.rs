@@ -30,7 +30,8 @@
 //! or a coast to the next bound first), the run-up is full power from up to 400 m before the
 //! step and a coast from beyond it back onto the trajectory. Three more kinds of link place
 //! what links from grid points reach only to one interval: an arc integrated *backward* from a
-//! corner of K_l or K_u until it crosses the trajectory, then forward from the corner (a touch
+//! corner of K_l or K_u (or of the braking need along K_u: where holding it starts or stops
+//! needing braking) until it crosses the trajectory, then forward from the corner (a touch
 //! exactly on the corner, the switch onto it inside an interval); an arc to the anchor K_s (or,
 //! with regeneration, to the singular arc K_sr of 4.29b) held there until the trajectory
 //! returns to it; and, with regeneration, every arc kept at or below B and following it from
@@ -1145,7 +1146,11 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                 let bend = (s2 - s1) * side; // > 0: the bound bends away from the inside
                 (bend > CORNER_BEND * s1.abs().max(s2.abs()) && bend > 1e-6 * b[c].max(1.0)).then_some((c, side))
             };
-            [kink(&sec.path.k_lo, -1.0), kink(&sec.path.k_hi, 1.0)]
+            // (and where holding K_u starts or stops needing braking, a grade change along a
+            // flat K_u: a coast down onto K_u touches it where braking stops being needed, 4.32)
+            let f = &sec.path.f_req_upper;
+            let braking_ends = (f[c - 1] < 0.0) != (f[c] < 0.0) && kink(&sec.path.k_hi, 1.0).is_none();
+            [kink(&sec.path.k_lo, -1.0), kink(&sec.path.k_hi, 1.0), braking_ends.then_some((c, 1.0))]
         })
         .flatten()
         .collect();
