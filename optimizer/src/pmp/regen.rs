@@ -246,13 +246,10 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
         if side_e == 0.0 || !closed(l0, side_a) || !closed(l1, -side_e) {
             continue;
         }
-        let bound_e = |w: usize, f: f64| {
-            let v = if side_e > 0.0 { &sec.path.k_hi } else { &sec.path.k_lo };
-            v[w] + f * (v[(w + 1).min(n - 1)] - v[w])
-        };
+        let bound_e = |w: usize, f: f64| if side_e > 0.0 { sec.k_hi_at(w, f) } else { sec.k_lo_at(w, f) };
         let anchor = |w: usize, f: f64| match side_a {
-            x if x > 0.0 => sec.path.k_hi[w] + f * (sec.path.k_hi[(w + 1).min(n - 1)] - sec.path.k_hi[w]),
-            x if x < 0.0 => sec.path.k_lo[w] + f * (sec.path.k_lo[(w + 1).min(n - 1)] - sec.path.k_lo[w]),
+            x if x > 0.0 => sec.k_hi_at(w, f),
+            x if x < 0.0 => sec.k_lo_at(w, f),
             _ => cur.k[next],
         };
         // the arc from exit x (grid offset + fraction): K at the grid points it passes, and the
