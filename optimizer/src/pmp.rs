@@ -125,6 +125,15 @@
 //!   exit); and where the rebuild of ψ does not close, a coast's exit into a braking arc of K_u
 //!   is shot off the grid (`pmp::regen::refine_exits`); where holding K_u starts or stops
 //!   needing braking is a corner of the corner links (a coast touches K_u there).
+//! * **Partial power holds the anchor path.** `verify` also rejects a partial-power arc off
+//!   K_s clamped to the bounds (on K_u above K_s, µ_u < 0 by 4.22 with ψ ≡ 1): linking best
+//!   first had held K_u above K_s for 366 m to the foot of a climb (0.2 kJ above the DP, 0.9 %
+//!   faster) and called it `solved`. Where the linking leaves a section open, a wider linking
+//!   is tried from the builder's trajectory and kept when it closes the section at no higher
+//!   cost: each round takes the non-overlapping set of links with the largest total gain (not
+//!   the best link first), corner links start from anywhere in the corridor, and full power
+//!   from a corner holds the anchor path where it reaches it (a run-up that touches K_u at a
+//!   corner and rejoins the partial-power arc at the top of the climb).
 //!
 //! On the whole Urban Delivery cycle at (4 km/h, 1) every section is `solved` without
 //! regeneration at β of 35 and 40 km/h, on the benchmark corridor and with β per subsection
@@ -1654,9 +1663,22 @@ pub fn solve(corridor: &Corridor, force: &ForceModel, settings: &PmpSettings) ->
         }
         let path = classify_path(corridor, i0, i1, force, &settings.beta, settings.regen);
         let sec = Section { c: corridor, force, beta: &settings.beta, regen: settings.regen, i0, path, h_max: settings.h_max_m, tol_s: settings.tol_s_m };
-        let mut built = solve_section(&sec);
-        regen::improve(&sec, &mut built);
+        let built0 = solve_section(&sec);
+        let mut built = built0.clone();
+        regen::improve(&sec, &mut built, false);
         regen::close_psi(&sec, &mut built);
+        // where the linking best-first leaves the section open, the wider linking (the best
+        // set of links per round, corner links from anywhere in the corridor) is tried from
+        // the builder's trajectory and kept when it closes the section at no higher cost
+        if built.status != SectionStatus::Solved {
+            let mut alt = built0;
+            regen::improve(&sec, &mut alt, true);
+            regen::close_psi(&sec, &mut alt);
+            let cost = |b: &Built| evaluate(corridor, i0..i1 + 1, &b.k, force, &settings.beta, settings.regen).0.cost_j;
+            if alt.status == SectionStatus::Solved && cost(&alt) <= cost(&built) + 1e-4 * cost(&built).abs() {
+                built = alt;
+            }
+        }
         k[i0..=i1].copy_from_slice(&built.k);
         psi[i0..=i1].copy_from_slice(&built.psi);
         regime[i0..=i1].copy_from_slice(&built.regime);
@@ -1928,6 +1950,20 @@ pub(crate) mod tests {
                 Regime::Coasting => assert!(sol.psi[i] >= gamma - 2e-3 && sol.psi[i] <= 1.0 + 2e-3, "ψ = {} coasting at {}", sol.psi[i], c.s_m[i]),
                 Regime::FullRegen => assert!(sol.psi[i] >= -2e-3 && sol.psi[i] <= gamma + 2e-3, "ψ = {} on full regeneration at {}", sol.psi[i], c.s_m[i]),
                 Regime::FullBraking => assert!(sol.psi[i] <= 2e-3, "ψ = {} on full braking at {}", sol.psi[i], c.s_m[i]),
+            }
+        }
+        // partial power holds K_s of (4.25) clamped to the corridor (4.26–4.27): inside a
+        // partial-power arc, K is that level at both ends of every interval (within 2·10⁻³)
+        let path = |i: usize| {
+            let (ku, kl) = (f.kinetic_energy(c.v_hi_mps[i]), f.kinetic_energy(c.v_lo_mps[i]));
+            stabilisation_energy(f, beta.at(i)).clamp(kl, ku.max(kl))
+        };
+        for i in 1..c.len().saturating_sub(2) {
+            if [i - 1, i, i + 1].iter().all(|&x| sol.regime[x] == Regime::PartialPower) {
+                for x in [i, i + 1] {
+                    let dev = (sol.k_j[x] - path(x)) / path(x).max(1.0);
+                    assert!(dev.abs() <= 2e-3, "partial power at s = {} holds K {:.0} J, {:+.2} % off K_s clamped to the bounds", c.s_m[x], sol.k_j[x], 100.0 * dev);
+                }
             }
         }
         for i in 1..c.len() - 1 {
@@ -2429,6 +2465,25 @@ pub(crate) mod urban {
         assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
     }
 
+    /// Section 3 of the benchmark corridor (1 km/h, 0.5) with β per subsection: on the climb from
+    /// 2167 m the extremal holds K_s (29.7 km/h) and touches K_u (30.7 km/h) at its corner at
+    /// 2532 m, where the steeper climb starts, with a 4 m run-up. Linking best first took one
+    /// long link instead (full power to K_u at 2166 m, held there 366 m: 2.85 kJ cheaper than
+    /// the builder's K_s plateau without a run-up) over the run-up (0.77 kJ) plus the coast onto
+    /// K_s before it (2.34 kJ), and the section was called `solved` with a plateau on K_u above
+    /// K_s (µ_u < 0), 0.2 kJ above the DP and 0.88 % faster. The check now rejects that plateau
+    /// and the wider linking (the best set of links per round) finds the run-up: `solved`, the
+    /// DP's trip time within 0.2 % (measured: −0.001 %) at no higher cost.
+    #[test]
+    fn a_climb_holds_k_s_and_runs_up_to_the_corner_of_k_u() {
+        use crate::pmp::Beta;
+        let (p, d) = solved_section_and_its_reference((1.0, 0.5), 3, |part, force| Beta::from_reference(part, force), false);
+        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
+        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+        let (de, dt) = p.rel_diff(&d);
+        assert!(de.abs() < 0.005 && dt.abs() < 0.002, "energy {:+.3} %, trip time {:+.3} % against the DP", 100.0 * de, 100.0 * dt);
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K
@@ -2683,6 +2738,18 @@ pub(crate) mod urban {
             let kbar = 0.5 * (p.k_j[i] + p.k_j[i + 1]);
             if p.f_t_n[i] > force.max_tractive_force(kbar) + 1.0 {
                 println!("excess at {} : {} > {} ({:?}) v {} -> {}", c.s_m[i], p.f_t_n[i], force.max_tractive_force(kbar), p.regime[i], p.v_mps[i], p.v_mps[i + 1]);
+            }
+        }
+        if let Ok(segs) = std::env::var("SEGS") {
+            // SEGS=a-b,c-d: cost of both over those stretches (m)
+            for seg in segs.split(',') {
+                let (a, b) = seg.split_once('-').unwrap();
+                let (a, b): (f64, f64) = (a.parse().unwrap(), b.parse().unwrap());
+                let i0 = c.s_m.iter().position(|&x| x >= a).unwrap();
+                let i1 = c.s_m.iter().position(|&x| x >= b).unwrap();
+                let (tp, _) = pmp::evaluate(&c, i0..i1 + 1, &p.k_j[i0..=i1], &force, &beta, regen);
+                let (tq, _) = pmp::evaluate(&c, i0..i1 + 1, &d.k_j[i0..=i1], &force, &beta, regen);
+                println!("SEG {a}-{b}: pmp {:.1} J dp {:.1} J diff {:+.1} J (K at ends pmp {:.0} {:.0} dp {:.0} {:.0})", tp.cost_j, tq.cost_j, tp.cost_j - tq.cost_j, p.k_j[i0], p.k_j[i1], d.k_j[i0], d.k_j[i1]);
             }
         }
         let (de, dt) = p.rel_diff(&d);

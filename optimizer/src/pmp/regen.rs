@@ -45,11 +45,16 @@
 //! so the switch is placed inside it. A stretch within the touch tolerance (2·10⁻³ of K) of a
 //! bound whose closest point is a switch is a touch only if K reaches the bound there or inside
 //! an interval next to it. Where the rebuild still does not close, a coast's exit into a
-//! braking arc of a bound is shot off the grid on ψ ([`refine_exits`]). The DP of
+//! braking arc of a bound is shot off the grid on ψ ([`refine_exits`]). Links are taken best
+//! first; where that leaves a section open, [`improve`] runs again from the builder's
+//! trajectory with `wide` linking: the non-overlapping set of links with the largest total gain
+//! per round ([`best_schedule`] over the undominated links of every start point,
+//! [`keep_link`]), corner links from anywhere inside the corridor, and full power from a corner
+//! held on the anchor path ([`Hold::Anchor`]). The DP of
 //! [`crate::energy_dp`] finds the same structure on Urban Delivery: full regeneration down to
 //! K_l where v_lo steepens, friction along K_l, full regeneration again into the stop.
 
-use super::{Built, LOWER_TOL, Regime, Section, SectionStatus, interval, note};
+use super::{Built, LOWER_TOL, PathClass, Regime, Section, SectionStatus, interval, note};
 
 /// Whether friction belongs on K_l along the whole section: γ_r P_br,max > β everywhere.
 pub(super) fn friction_on_lower(sec: &Section) -> bool {
@@ -104,7 +109,7 @@ pub(super) fn envelope(sec: &Section) -> Vec<f64> {
 /// section the builder left open or the envelope changed, keeping the result when it is
 /// cheaper (module docs); then rebuilds regimes, ψ and the status. Returns whether it changed
 /// anything.
-pub(super) fn improve(sec: &Section, b: &mut Built) -> bool {
+pub(super) fn improve(sec: &Section, b: &mut Built, wide: bool) -> bool {
     let n = sec.n();
     if n < 3 {
         return false;
@@ -137,7 +142,7 @@ pub(super) fn improve(sec: &Section, b: &mut Built) -> bool {
     if trusted && !clipped {
         return false;
     }
-    local_links(sec, &mut t, &cost);
+    local_links(sec, &mut t, &cost, wide);
     // a link that gains less than MIN_GAIN of the section's cost is within the grid's
     // resolution of the builder's extremal, which is kept with its closed ψ
     let c1 = total(&t);
@@ -884,6 +889,17 @@ pub(super) fn verify(sec: &Section, b: &Built) -> Option<(f64, usize)> {
         if !p.is_finite() {
             flag(1.0, w);
         }
+        // partial power holds the anchor path, K_s clamped to the bounds (4.25–4.27): off it
+        // the multiplier of the bound it rides would be negative (on K_u above K_s, µ_u =
+        // (ρA_f c_d/m)((v_s/v)³ − 1) < 0 from 4.22 with ψ ≡ 1), or there is no bound to carry
+        // the change of ψ at all; judged inside a partial-power arc (its junction intervals
+        // hold the switch)
+        let interior = r == Regime::PartialPower && w > 0 && w + 2 < n && b.regime[w - 1] == r && b.regime[w + 1] == r;
+        if interior {
+            let off = |x: usize| (b.k[x] - sec.path.k_path[x]) / sec.path.k_path[x].max(1.0);
+            let dev = if off(w).abs() > off(w + 1).abs() { off(w) } else { off(w + 1) };
+            flag(dev, w);
+        }
     }
     let slow = sec.force.kinetic_energy(1.0);
     for w in 1..n - 1 {
@@ -948,6 +964,16 @@ fn feasibility_gap(sec: &Section, t: &[f64], w: usize) -> f64 {
     below + excess
 }
 
+/// What an arc of [`local_links`] holds once it reaches it.
+#[derive(Clone, Copy)]
+enum Hold {
+    /// A constant level (partial power or coasting held there).
+    Level(f64),
+    /// The anchor path, reached from below on a partial-power interval (partial power at K_s
+    /// or on a bound after full power).
+    Anchor,
+}
+
 /// Stride of the run-up search (points), see `local_links`.
 const RUNUP_STRIDE: usize = 8;
 
@@ -967,7 +993,7 @@ const MAX_LINK_M: f64 = 800.0;
 /// Linking by entry and exit points: from every point of `t`, each free arc is integrated (kept
 /// inside the corridor) until it crosses `t` again; links that lower the cost (4.12) replace `t`
 /// on their stretch, the best first among those that do not overlap, until none is left.
-fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> f64) {
+fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> f64, wide: bool) {
     let n = sec.n();
     // the cheapest link from `we` over t (gain against t's cost `pre`, samples after we up to the
     // rejoin point exclusive); it only depends on t within MAX_LINK_M after we
@@ -984,13 +1010,20 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
     // `side` if given), leaves the corridor or runs out of the window of `we`: (samples after
     // w0 up to the rejoin point exclusive, the rejoin point, the arc's cost to it, closed)
     // (`hold`: the arc holds that level once it reaches it, partial power or coasting held)
-    let follow = |t: &[f64], we: usize, w0: usize, k0: f64, mut side: f64, u: &dyn Fn(f64) -> f64, hold: Option<f64>| -> (Vec<f64>, usize, f64, bool) {
+    let follow = |t: &[f64], we: usize, w0: usize, k0: f64, mut side: f64, u: &dyn Fn(f64) -> f64, hold: Option<Hold>| -> (Vec<f64>, usize, f64, bool) {
         let (mut k, mut c, mut w) = (k0, 0.0, w0);
         let mut path = Vec::new();
         while w + 1 < n && sec.s(w + 1) - sec.s(we) <= MAX_LINK_M {
             let mut kn = integrate(sec, w, k, false, u);
-            if let Some(l) = hold {
-                kn = if k0 <= l { kn.min(l) } else { kn.max(l) };
+            match hold {
+                Some(Hold::Level(l)) => kn = if k0 <= l { kn.min(l) } else { kn.max(l) },
+                Some(Hold::Anchor) => {
+                    let p = &sec.path.k_path;
+                    if sec.path.class[w] == PathClass::PartialPower && kn > p[w + 1] && k <= p[w] * (1.0 + 1e-9) + 1e-6 {
+                        kn = p[w + 1];
+                    }
+                }
+                None => {}
             }
             let kn = kn.min(sec.path.k_hi[w + 1]).min(roof[w + 1]);
             let d = kn - t[w + 1];
@@ -1013,13 +1046,9 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         }
         (path, w, c, false)
     };
-    let best_link = |t: &[f64], pre: &[f64], we: usize| -> Option<(f64, Vec<f64>)> {
-        let mut best: Option<(f64, Vec<f64>)> = None;
-        let mut offer = |gain: f64, path: Vec<f64>| {
-            if gain > 1.0 && best.as_ref().is_none_or(|x| gain > x.0) {
-                best = Some((gain, path));
-            }
-        };
+    let best_link = |t: &[f64], pre: &[f64], we: usize| -> Vec<(f64, Vec<f64>)> {
+        let mut best: Vec<(f64, Vec<f64>)> = Vec::new();
+        let mut offer = |gain: f64, path: Vec<f64>| keep_link(&mut best, gain, path, wide);
         for u in [&full as &dyn Fn(f64) -> f64, &coast, &regen] {
             let (path, end, c, closed) = follow(t, we, we, t[we], 0.0, u, None);
             if closed && !path.is_empty() {
@@ -1042,7 +1071,7 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
             let level = p[y];
             if (level > t[we]) == up && (level - t[we]).abs() > 1e-6 * level.max(1.0) {
                 let u = if up { &full as &dyn Fn(f64) -> f64 } else { &coast };
-                let (path, end, c, closed) = follow(t, we, we, t[we], 0.0, u, Some(level));
+                let (path, end, c, closed) = follow(t, we, we, t[we], 0.0, u, Some(Hold::Level(level)));
                 if closed && !path.is_empty() {
                     offer(pre[end] - pre[we] - c, path);
                 }
@@ -1056,7 +1085,7 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
             let level = p[we + 1];
             if (p[we + 2] - level).abs() <= 1e-6 * level.max(1.0) && (level - t[we]).abs() > 1e-6 * level.max(1.0) && level >= sec.path.k_lo[we + 1] && level <= sec.path.k_hi[we + 1] {
                 let u = if level > t[we] { &full as &dyn Fn(f64) -> f64 } else { &coast };
-                let (path, end, c, closed) = follow(t, we, we, t[we], 0.0, u, Some(level));
+                let (path, end, c, closed) = follow(t, we, we, t[we], 0.0, u, Some(Hold::Level(level)));
                 if closed && !path.is_empty() {
                     offer(pre[end] - pre[we] - c, path);
                 }
@@ -1071,7 +1100,7 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
             if (level - t[we]).abs() > 1e-6 * level.max(1.0) && level > sec.path.k_lo[we + 1] && level < sec.path.k_hi[we + 1] {
                 let arcs: [&dyn Fn(f64) -> f64; 2] = if level > t[we] { [&full, &coast] } else { [&regen, &coast] };
                 for u in arcs {
-                    let (path, end, c, closed) = follow(t, we, we, t[we], 0.0, u, Some(level));
+                    let (path, end, c, closed) = follow(t, we, we, t[we], 0.0, u, Some(Hold::Level(level)));
                     if closed && !path.is_empty() {
                         offer(pre[end] - pre[we] - c, path);
                     }
@@ -1161,7 +1190,8 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         for &(c, side) in &corners {
             let kb = if side < 0.0 { sec.path.k_lo[c] } else { sec.path.k_hi[c] };
             let gap = (t[c] - kb) * -side; // ≥ 0: t inside the corridor at the corner
-            if gap < -1e-6 * kb.max(1.0) || gap > CORNER_BAND * kb.max(1.0) {
+            let band = if wide { (CORNER_BAND * kb).max(sec.path.k_hi[c] - sec.path.k_lo[c]) } else { CORNER_BAND * kb };
+            if gap < -1e-6 * kb.max(1.0) || gap > band.max(1.0) {
                 continue;
             }
             for ub in &arcs {
@@ -1190,8 +1220,12 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                 }
                 let Some(we) = start else { continue };
                 let head: Vec<f64> = back.iter().rev().copied().chain([kb]).collect();
-                for uf in &arcs {
-                    let (tail, end, cf, closed) = follow(t, we, c, kb, side, uf, None);
+                // (full power also held on the anchor path where it reaches it: a run-up that
+                // touches a corner of K_u at the foot of a climb and rejoins the partial-power
+                // arc at its top)
+                let forward = arcs.iter().map(|&uf| (uf, None)).chain(wide.then_some((&full as &dyn Fn(f64) -> f64, Some(Hold::Anchor))));
+                for (uf, hold) in forward {
+                    let (tail, end, cf, closed) = follow(t, we, c, kb, side, uf, hold);
                     if !closed {
                         continue;
                     }
@@ -1204,30 +1238,35 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         }
         out
     };
-    let merge = |cand: &mut [Option<(f64, Vec<f64>)>], links: Vec<(usize, f64, Vec<f64>)>| {
+    let merge = |cand: &mut [Vec<(f64, Vec<f64>)>], links: Vec<(usize, f64, Vec<f64>)>| {
         for (we, gain, path) in links {
-            if cand[we].as_ref().is_none_or(|x| gain > x.0) {
-                cand[we] = Some((gain, path));
-            }
+            keep_link(&mut cand[we], gain, path, wide);
         }
     };
     let mut pre = prefix(t);
-    let mut cand: Vec<Option<(f64, Vec<f64>)>> = (0..n - 1).map(|we| best_link(t, &pre, we)).collect();
+    let mut cand: Vec<Vec<(f64, Vec<f64>)>> = (0..n - 1).map(|we| best_link(t, &pre, we)).collect();
     merge(&mut cand, corner_links(t, &pre));
     for _round in 0..64 {
-        let mut order: Vec<usize> = (0..n - 1).filter(|&we| cand[we].is_some()).collect();
-        if order.is_empty() {
+        // the links of a round: the non-overlapping set of candidates with the largest total
+        // gain (their gains add: each replaces t on its own stretch [we, end)); taking the
+        // best first instead let one long link block two shorter ones that gain more together
+        // (a plateau held on K_u above K_s to the foot of a climb, against the corner run-up
+        // to K_u there plus the coast onto K_s: benchmark corridor, section 3)
+        let mut all: Vec<(usize, usize, f64, usize)> = Vec::new(); // (we, end, gain, index)
+        for (we, c) in cand.iter().enumerate() {
+            for (i, (gain, p)) in c.iter().enumerate() {
+                all.push((we, we + p.len() + 1, *gain, i));
+            }
+        }
+        if all.is_empty() {
             break;
         }
-        order.sort_by(|&a, &b| cand[b].as_ref().unwrap().0.total_cmp(&cand[a].as_ref().unwrap().0));
+        let taken_links = if wide { best_schedule(&mut all) } else { greedy_schedule(&mut all) };
         let mut taken: Vec<(usize, usize)> = Vec::new();
-        for we in order {
-            let p = cand[we].as_ref().unwrap().1.clone();
-            let end = we + p.len() + 1;
-            if taken.iter().any(|&(a, b)| we < b && a < end) {
-                continue;
-            }
+        for (we, end, gain, i) in taken_links {
+            let p = std::mem::take(&mut cand[we][i].1);
             taken.push((we, end));
+            if cfg!(test) && std::env::var("PMP_TRACE").is_ok() { eprintln!("LINK round {_round} we {} end {} gain {:.1} k0 {:.0} kmid {:.0}", sec.s(we), sec.s(end.min(n - 1)), gain, t[we], p[p.len() / 2]); }
             for (x, kv) in p.into_iter().enumerate() {
                 t[we + 1 + x] = kv;
             }
@@ -1242,6 +1281,71 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         }
         merge(&mut cand, corner_links(t, &pre));
     }
+}
+
+/// Most candidate links kept per start point of [`local_links`].
+const LINKS_PER_START: usize = 8;
+
+/// Offers a link (gain, K after its start up to its rejoin point exclusive) to the candidates
+/// of one start point. Kept are those that gain more than 1 J and that no other link from the
+/// same point dominates (rejoining no later with at least the same gain): the scheduling of a
+/// round needs the short links beside the long ones (at most [`LINKS_PER_START`], the longest
+/// dropped first).
+/// Without `many`, only the link with the largest gain is kept.
+fn keep_link(c: &mut Vec<(f64, Vec<f64>)>, gain: f64, path: Vec<f64>, many: bool) {
+    if !many {
+        if gain > 1.0 && c.first().is_none_or(|x| gain > x.0) {
+            *c = vec![(gain, path)];
+        }
+        return;
+    }
+    if gain <= 1.0 || c.iter().any(|x| x.1.len() <= path.len() && x.0 >= gain) {
+        return;
+    }
+    c.retain(|x| !(x.1.len() >= path.len() && x.0 <= gain));
+    let at = c.iter().position(|x| x.1.len() > path.len()).unwrap_or(c.len());
+    c.insert(at, (gain, path));
+    c.truncate(LINKS_PER_START);
+}
+
+/// The links of a round taken best first: by gain, each unless it overlaps one taken before.
+fn greedy_schedule(links: &mut [(usize, usize, f64, usize)]) -> Vec<(usize, usize, f64, usize)> {
+    links.sort_by(|a, b| b.2.total_cmp(&a.2));
+    let mut out: Vec<(usize, usize, f64, usize)> = Vec::new();
+    for &l in links.iter() {
+        if !out.iter().any(|&(a, b, ..)| l.0 < b && a < l.1) {
+            out.push(l);
+        }
+    }
+    out
+}
+
+/// Weighted interval scheduling: of links (start, end, gain, index) over half-open stretches
+/// [start, end), the non-overlapping set with the largest total gain (sorted by end,
+/// dynamic programming over the last compatible link). Returns the set in order.
+fn best_schedule(links: &mut [(usize, usize, f64, usize)]) -> Vec<(usize, usize, f64, usize)> {
+    links.sort_by(|a, b| a.1.cmp(&b.1).then(b.2.total_cmp(&a.2)));
+    let m = links.len();
+    // best[i]: the largest total over the first i links; prev[i]: links ending at or before
+    // the start of link i
+    let mut best = vec![0.0f64; m + 1];
+    let mut prev = vec![0usize; m];
+    for i in 0..m {
+        prev[i] = links[..i].partition_point(|x| x.1 <= links[i].0);
+        best[i + 1] = best[i].max(links[i].2 + best[prev[i]]);
+    }
+    let mut out = Vec::new();
+    let mut i = m;
+    while i > 0 {
+        if best[i] > best[i - 1] {
+            out.push(links[i - 1]);
+            i = prev[i - 1];
+        } else {
+            i -= 1;
+        }
+    }
+    out.reverse();
+    out
 }
 
 /// The least and largest value of a force limit f(K) (P/v-shaped: F_t,max, F_br,max) over an
@@ -1331,4 +1435,53 @@ fn relabel(sec: &Section, b: &mut Built, lo: usize, hi: usize) {
         }
     }
     b.regime[n - 1] = b.regime[n - 2];
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{best_schedule, greedy_schedule, keep_link};
+
+    /// One long link gaining 2.85 against two short ones inside it gaining 2.34 and 0.77
+    /// (benchmark section 3): best first takes the long one, the schedule the pair; links that
+    /// only share an end point do not overlap.
+    #[test]
+    fn the_best_set_of_links_beats_the_best_link_first() {
+        let links = [(2166, 2608, 2.85, 0), (2165, 2168, 2.34, 0), (2528, 2608, 0.77, 0), (2608, 2700, 0.5, 0)];
+        let total = |x: &[(usize, usize, f64, usize)]| x.iter().map(|l| l.2).sum::<f64>();
+        let g = greedy_schedule(&mut links.clone());
+        assert_eq!(g.iter().map(|l| l.0).collect::<Vec<_>>(), vec![2166, 2608]);
+        let b = best_schedule(&mut links.clone());
+        assert_eq!(b.iter().map(|l| (l.0, l.1)).collect::<Vec<_>>(), vec![(2165, 2168), (2528, 2608), (2608, 2700)]);
+        assert!((total(&b) - 3.61).abs() < 1e-12 && total(&b) > total(&g));
+        // brute force over every subset: no compatible set gains more
+        let mut best = 0.0f64;
+        for mask in 0u32..16 {
+            let set: Vec<_> = (0..4).filter(|i| mask & (1 << i) != 0).map(|i| links[i]).collect();
+            let clash = set.iter().enumerate().any(|(i, a)| set[i + 1..].iter().any(|b| a.0 < b.1 && b.0 < a.1));
+            if !clash {
+                best = best.max(total(&set));
+            }
+        }
+        assert!((best - total(&b)).abs() < 1e-12);
+    }
+
+    /// Candidates from one start point: a link that rejoins no earlier and gains no more than
+    /// another is dropped; without `many` only the best is kept.
+    #[test]
+    fn only_undominated_links_are_kept() {
+        let mut c = Vec::new();
+        keep_link(&mut c, 100.0, vec![0.0; 10], true);
+        keep_link(&mut c, 50.0, vec![0.0; 3], true);
+        keep_link(&mut c, 40.0, vec![0.0; 5], true); // longer than the 50 and gains less
+        keep_link(&mut c, 0.5, vec![0.0; 1], true); // gains less than 1 J
+        keep_link(&mut c, 120.0, vec![0.0; 12], true);
+        assert_eq!(c.iter().map(|x| (x.0, x.1.len())).collect::<Vec<_>>(), vec![(50.0, 3), (100.0, 10), (120.0, 12)]);
+        keep_link(&mut c, 110.0, vec![0.0; 2], true); // dominates all but the 120
+        assert_eq!(c.iter().map(|x| (x.0, x.1.len())).collect::<Vec<_>>(), vec![(110.0, 2), (120.0, 12)]);
+        let mut one = Vec::new();
+        for (g, l) in [(10.0, 4), (30.0, 9), (20.0, 2)] {
+            keep_link(&mut one, g, vec![0.0; l], false);
+        }
+        assert_eq!(one.iter().map(|x| (x.0, x.1.len())).collect::<Vec<_>>(), vec![(30.0, 9)]);
+    }
 }

@@ -42,14 +42,13 @@ fn pmp_matches_the_direct_reference_on_urban_delivery_sections() {
     }
 }
 
-/// The benchmark corridor's sections 1–3 with β per subsection. KNOWN FAILURE since session 7
-/// (bea976e, the held control of the shooting runs): on the 3 % climb of section 3 the PMP now
-/// holds K_u (30.7 km/h) where session 6 held K_s (29.6 km/h); the cost is 0.0018 % above the
-/// DP's (0.2 kJ; session 6: 0.1 kJ below it) but the trip time 0.69 % below (the cost is flat in
-/// that trade at this β). The whole benchmark cycle still agrees (+0.008 % / −0.066 %, 26/26
-/// solved); this slice is the regression to fix first (README, issue 5 closing note).
+/// The benchmark corridor's sections 1–3 with β per subsection. On the 3 % climb of section 3
+/// the optimum holds K_s and touches K_u at the corner at the foot of the steeper climb (a
+/// 4 m run-up); a plateau held on K_u above K_s to that corner costs only 0.2 kJ more (the
+/// cost is flat in that trade) but runs 0.69 % faster, outside the 0.2 % trip-time tolerance
+/// (session 7's known failure; the necessary conditions now reject such a plateau, and the
+/// linking finds the run-up: README PMP section).
 #[test]
-#[ignore = "KNOWN FAILURE since bea976e: section 3 of the benchmark holds K_u instead of K_s on a climb, trip time -0.69 % (README PMP section); cargo test -p corridor-tests --test golden pmp::benchmark -- --ignored"]
 fn benchmark_beta_per_subsection_matches_the_direct_reference() {
     let (c, force) = urban_corridor(1.0, 0.5);
     let part = c.sections(1, 3);
