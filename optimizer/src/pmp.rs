@@ -2484,6 +2484,21 @@ pub(crate) mod urban {
         assert!(de.abs() < 0.005 && dt.abs() < 0.002, "energy {:+.3} %, trip time {:+.3} % against the DP", 100.0 * de, 100.0 * dt);
     }
 
+    /// Section 19 of the (4 km/h, 1) corridor at β of 110 km/h (the study's fastest swept β):
+    /// coasts on downhills accelerate onto flat stretches of K_u and meet them inside an
+    /// interval, 2·10⁻⁴ of K below the bound a metre before (12 598 m). That point was within
+    /// the touch tolerance, so the interval was taken as the braking arc on K_u its mean force
+    /// suggests and the coast's (4.22) stopped a fraction of a metre short: ψ arrived 0.005
+    /// off the label and the section stayed `approximate` although its K matched the DP's
+    /// (0.9 kJ below it). The interval now carries the coast up to the meeting.
+    #[test]
+    fn a_coast_onto_a_flat_upper_bound_meets_it_inside_the_interval() {
+        use crate::pmp::Beta;
+        let (p, d) = solved_section_and_its_reference((4.0, 1.0), 19, |_, force| Beta::Constant(force.beta_for_speed(110.0 / 3.6)), false);
+        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
+        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K

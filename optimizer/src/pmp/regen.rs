@@ -584,7 +584,7 @@ fn meet(sec: &Section, k: &[f64], regime: &[Regime], w: usize) -> Option<f64> {
         return None;
     }
     let side = bound_side(sec, k[w + 1], w + 1);
-    if side == 0.0 || bound_side(sec, k[w], w) != 0.0 {
+    if side == 0.0 || !strictly_inside(sec, k, w, side) {
         return None;
     }
     let len = sec.s(w + 1) - sec.s(w);
@@ -594,6 +594,15 @@ fn meet(sec: &Section, k: &[f64], regime: &[Regime], w: usize) -> Option<f64> {
         return None;
     }
     Some(bisect(|th| inside(th) > 0.0))
+}
+
+/// Whether K(s_w) lies inside the corridor off the bound on `side` (+1: K_u, −1: K_l) by more
+/// than 10⁻⁶ of it — an arc that is still approaching the bound, also within the touch
+/// tolerance of [`bound_side`] (a coast accelerating onto a flat K_u on a downhill is 2·10⁻⁴
+/// below it one metre before the meeting).
+fn strictly_inside(sec: &Section, k: &[f64], w: usize, side: f64) -> bool {
+    let b = if side > 0.0 { sec.path.k_hi[w] } else { sec.path.k_lo[w] };
+    (k[w] - b) * side < -1e-6 * b.max(1.0)
 }
 
 /// Keeps the worst violation beyond [`PSI_TOL`] and where it is.
@@ -1409,6 +1418,25 @@ fn relabel(sec: &Section, b: &mut Built, lo: usize, hi: usize) {
             if let Some(r) = if anchored(w + 1, b.regime[w]) || rode { prev.or(next) } else { next.or(prev) } {
                 b.regime[w] = r;
             }
+        }
+    }
+    // a bang arc that meets a bound inside an interval whose start lies within the touch
+    // tolerance of the bound (a coast accelerating onto a flat K_u on a downhill, 2·10⁻⁴ below
+    // it a metre before the meeting): the interval carries that arc up to the meeting
+    // ([`meet`]), not the partial arc on the bound that its mean force suggests
+    for w in lo.max(1)..(hi + 1).min(n - 2) {
+        let (prev, r) = (b.regime[w - 1], b.regime[w]);
+        if !is_bang(prev) || is_bang(r) || psi_label(sec, b.regime[w + 1]).is_none() {
+            continue;
+        }
+        let side = bound_side(sec, b.k[w + 1], w + 1);
+        if side == 0.0 || bound_side(sec, b.k[w], w) != side || !strictly_inside(sec, &b.k, w, side) {
+            continue;
+        }
+        let mut trial = b.regime.clone();
+        trial[w] = prev;
+        if meet(sec, &b.k, &trial, w).is_some_and(|th| th > 0.0 && th < 1.0) {
+            b.regime[w] = prev;
         }
     }
     // one interval off the bounds between two bang arcs is below the grid's resolution: a
