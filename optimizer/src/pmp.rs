@@ -134,13 +134,17 @@
 //!   the best link first), corner links start from anywhere in the corridor, and full power
 //!   from a corner holds the anchor path where it reaches it (a run-up that touches K_u at a
 //!   corner and rejoins the partial-power arc at the top of the climb).
+//! * **A coast meeting a flat bound inside an interval.** An interval whose start lies within
+//!   the touch tolerance of a bound that the bang arc before it meets inside the interval
+//!   carries that arc up to the meeting (a coast accelerating onto a flat K_u on a downhill).
 //!
 //! On the whole Urban Delivery cycle at (4 km/h, 1) every section is `solved` without
 //! regeneration at β of 35 and 40 km/h, on the benchmark corridor and with β per subsection
 //! (session 6; 18–19 before session 5), and with regeneration at both β (session 7; 25 in
 //! session 6, 10 before session 5); at β of 55, 70 and 90 km/h every section without
-//! regeneration, at 110 km/h 24 of 26 (session 7). What is left is listed in the README ("Why
-//! sections end `approximate`").
+//! regeneration, at 110 km/h 25 of 26; with regeneration at 70 km/h all 26, at 95 and 110 km/h
+//! 20 of 26 (session 8). What is left is listed in the README ("Why sections end
+//! `approximate`").
 //!
 //! Totals are computed from the K(s) samples on the corridor grid by [`evaluate`]: per interval
 //! the mean control u = ΔK/Δs − F_env(K̄), split into traction, regeneration and friction braking,
@@ -1669,13 +1673,18 @@ pub fn solve(corridor: &Corridor, force: &ForceModel, settings: &PmpSettings) ->
         regen::close_psi(&sec, &mut built);
         // where the linking best-first leaves the section open, the wider linking (the best
         // set of links per round, corner links from anywhere in the corridor) is tried from
-        // the builder's trajectory and kept when it closes the section at no higher cost
+        // the builder's trajectory and kept when it closes the section at no higher cost, or
+        // leaves it open too but costs less
         if built.status != SectionStatus::Solved {
             let mut alt = built0;
             regen::improve(&sec, &mut alt, true);
             regen::close_psi(&sec, &mut alt);
             let cost = |b: &Built| evaluate(corridor, i0..i1 + 1, &b.k, force, &settings.beta, settings.regen).0.cost_j;
-            if alt.status == SectionStatus::Solved && cost(&alt) <= cost(&built) + 1e-4 * cost(&built).abs() {
+            let (ca, cb) = (cost(&alt), cost(&built));
+            trace!("wide linking: {:?} cost {ca} against {:?} {cb}", alt.status, built.status);
+            let closes = alt.status == SectionStatus::Solved && ca <= cb + 1e-4 * cb.abs();
+            let cheaper = matches!(alt.status, SectionStatus::Approximate { .. }) && matches!(built.status, SectionStatus::Approximate { .. }) && ca < cb;
+            if closes || cheaper {
                 built = alt;
             }
         }
