@@ -1299,8 +1299,7 @@ const LINKS_PER_START: usize = 8;
 /// of one start point. Kept are those that gain more than 1 J and that no other link from the
 /// same point dominates (rejoining no later with at least the same gain): the scheduling of a
 /// round needs the short links beside the long ones (at most [`LINKS_PER_START`], the longest
-/// dropped first).
-/// Without `many`, only the link with the largest gain is kept.
+/// dropped first). Without `many`, only the link with the largest gain is kept.
 fn keep_link(c: &mut Vec<(f64, Vec<f64>)>, gain: f64, path: Vec<f64>, many: bool) {
     if !many {
         if gain > 1.0 && c.first().is_none_or(|x| gain > x.0) {
@@ -1433,10 +1432,9 @@ fn relabel(sec: &Section, b: &mut Built, lo: usize, hi: usize) {
         if side == 0.0 || bound_side(sec, b.k[w], w) != side || !strictly_inside(sec, &b.k, w, side) {
             continue;
         }
-        let mut trial = b.regime.clone();
-        trial[w] = prev;
-        if meet(sec, &b.k, &trial, w).is_some_and(|th| th > 0.0 && th < 1.0) {
-            b.regime[w] = prev;
+        b.regime[w] = prev;
+        if !meet(sec, &b.k, &b.regime, w).is_some_and(|th| th > 0.0 && th < 1.0) {
+            b.regime[w] = r;
         }
     }
     // one interval off the bounds between two bang arcs is below the grid's resolution: a
