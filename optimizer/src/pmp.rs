@@ -742,78 +742,91 @@ impl Section<'_> {
                     ((k + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)).max(0.0), p + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4))
                 };
                 let (mut kn, mut pn) = step(k, psi, h, psi);
-                // ψ crossing γ_r (coasting ↔ full regeneration) does not end the run: the step
-                // is split where it crosses (linear estimate) and goes on with the new control
-                // (ψ crossing 1 or 0 ends the run at the event below)
+                let fr_a = frac + (1.0 - frac) * sub as f64 / nsub as f64;
+                let fr_b = frac + (1.0 - frac) * (sub + 1) as f64 / nsub as f64;
+                // the substep's pieces (k, ψ, fraction) at their ends: one, or two where ψ
+                // crosses γ_r (coasting ↔ full regeneration), which does not end the run: the
+                // step is split where it crosses (linear estimate) and goes on with the new
+                // control (ψ crossing 1 or 0 ends the run at the event below). Events are
+                // looked for on each piece: a coast may reach K_u before the crossing and
+                // full regeneration pull K back under it by the end of the substep.
+                let mut pieces = [(k, psi, fr_a), (f64::NAN, f64::NAN, f64::NAN), (f64::NAN, f64::NAN, f64::NAN)];
+                let mut np = 1;
                 if !forced_full_power && self.regen {
                     let gamma = self.force.gamma_r;
                     if (psi - gamma) * (pn - gamma) < 0.0 {
                         let x = ((psi - gamma) / (psi - pn)).clamp(0.0, 1.0);
                         let (km, pm) = step(k, psi, x * h, psi);
                         (kn, pn) = step(km, pm, (1.0 - x) * h, pn);
+                        pieces[1] = (km, pm, fr_a + (fr_b - fr_a) * x);
+                        np = 2;
                     }
                 }
-                let fr_a = frac + (1.0 - frac) * sub as f64 / nsub as f64;
-                let fr_b = frac + (1.0 - frac) * (sub + 1) as f64 / nsub as f64;
-                // events, located by linear interpolation inside the substep
-                let mut best: Option<(f64, Event)> = None;
-                let mut consider = |x: f64, e: Event| {
-                    if best.is_none_or(|(bx, _)| x < bx) {
-                        best = Some((x, e));
+                pieces[np] = (kn, pn, fr_b);
+                for q in 0..np {
+                    let ((k, psi, fr_a), (kn, pn, fr_b)) = (pieces[q], pieces[q + 1]);
+                    let first_piece = first && sub == 0 && q == 0;
+                    // events, located by linear interpolation inside the piece
+                    let mut best: Option<(f64, Event)> = None;
+                    let mut consider = |x: f64, e: Event| {
+                        if best.is_none_or(|(bx, _)| x < bx) {
+                            best = Some((x, e));
+                        }
+                    };
+                    let cross = |ga: f64, gb: f64| -> Option<f64> { (ga < 0.0 && gb >= 0.0).then(|| ga / (ga - gb)) };
+                    let (hua, hub) = (k - self.k_hi_at(w, fr_a), kn - self.k_hi_at(w, fr_b));
+                    if let Some(x) = cross(hua, hub).or_else(|| (first_piece && hua >= -1e-9 * scale_k && hub > hua).then_some(0.0)) {
+                        consider(
+                            x,
+                            match self.upper_kind(w) {
+                                UpperKind::Free => Event::UpperFree,
+                                UpperKind::Braking { label } => Event::Upper { label },
+                                // not an extremal (4.29a), but the free K_sr arc that should
+                                // replace it is not linked: arrive as on a regeneration arc and
+                                // let enter_upper mark the section approximate
+                                UpperKind::AboveRegenBalance => Event::Upper { label: self.force.gamma_r },
+                            },
+                        );
                     }
-                };
-                let cross = |ga: f64, gb: f64| -> Option<f64> { (ga < 0.0 && gb >= 0.0).then(|| ga / (ga - gb)) };
-                let (hua, hub) = (k - self.k_hi_at(w, fr_a), kn - self.k_hi_at(w, fr_b));
-                if let Some(x) = cross(hua, hub).or_else(|| (first && sub == 0 && hua >= -1e-9 * scale_k && hub > hua).then_some(0.0)) {
-                    consider(
-                        x,
-                        match self.upper_kind(w) {
-                            UpperKind::Free => Event::UpperFree,
-                            UpperKind::Braking { label } => Event::Upper { label },
-                            // not an extremal (4.29a), but the free K_sr arc that should
-                            // replace it is not linked: arrive as on a regeneration arc and let
-                            // enter_upper mark the section approximate
-                            UpperKind::AboveRegenBalance => Event::Upper { label: self.force.gamma_r },
-                        },
-                    );
-                }
-                if forced_full_power {
-                    let anchor = matches!(self.path.class[w], PathClass::PartialPower | PathClass::UpperBraking { .. });
-                    if anchor {
-                        let (pa, pb) = (k - self.k_path_at(w, fr_a), kn - self.k_path_at(w, fr_b));
-                        if let Some(x) = cross(pa, pb).or_else(|| (pa >= 0.0).then_some(0.0)) {
+                    if forced_full_power {
+                        let anchor = matches!(self.path.class[w], PathClass::PartialPower | PathClass::UpperBraking { .. });
+                        if anchor {
+                            let (pa, pb) = (k - self.k_path_at(w, fr_a), kn - self.k_path_at(w, fr_b));
+                            if let Some(x) = cross(pa, pb).or_else(|| (pa >= 0.0).then_some(0.0)) {
+                                consider(x, Event::PsiOne);
+                            }
+                        }
+                    } else {
+                        if let Some(x) = cross(psi - 1.0, pn - 1.0) {
                             consider(x, Event::PsiOne);
                         }
+                        if let Some(x) = cross(-psi, -pn) {
+                            consider(x, Event::PsiZero);
+                        }
                     }
-                } else {
-                    if let Some(x) = cross(psi - 1.0, pn - 1.0) {
-                        consider(x, Event::PsiOne);
+                    // the lower bound comes from another integration of full power (the corridor
+                    // builder's); a shortfall within LOWER_TOL of it is that integrator's error
+                    let tol_l = |kl: f64| if forced_full_power { LOWER_TOL * kl + 1.0 } else { 1e-6 * scale_k };
+                    let (kla, klb) = (self.k_lo_at(w, fr_a), self.k_lo_at(w, fr_b));
+                    // (a run that starts below K_l, an exit interpolated between grid points of
+                    // a stretch that leaves K_l, is below it at once: no crossing inside the step)
+                    let (la, lb) = (kla - k - tol_l(kla), klb - kn - tol_l(klb));
+                    if let Some(x) = cross(la, lb).or_else(|| (la >= 0.0).then_some(0.0)) {
+                        consider(x, Event::Lower);
                     }
-                    if let Some(x) = cross(-psi, -pn) {
-                        consider(x, Event::PsiZero);
+                    if let Some((x, e)) = best {
+                        let fr = fr_a + (fr_b - fr_a) * x;
+                        return LinkRun {
+                            samples,
+                            event: e,
+                            ev_w: w,
+                            ev_s: self.s(w) + fr * len,
+                            ev_k: k + (kn - k) * x,
+                            ev_psi: psi + (pn - psi) * x,
+                        };
                     }
                 }
-                // the lower bound comes from another integration of full power (the corridor
-                // builder's); a shortfall within LOWER_TOL of it is that integrator's error
-                let tol_l = |kl: f64| if forced_full_power { LOWER_TOL * kl + 1.0 } else { 1e-6 * scale_k };
                 let (kla, klb) = (self.k_lo_at(w, fr_a), self.k_lo_at(w, fr_b));
-                // (a run that starts below K_l, an exit interpolated between grid points of a
-                // stretch that leaves K_l, is below it at once: no crossing inside the step)
-                let (la, lb) = (kla - k - tol_l(kla), klb - kn - tol_l(klb));
-                if let Some(x) = cross(la, lb).or_else(|| (la >= 0.0).then_some(0.0)) {
-                    consider(x, Event::Lower);
-                }
-                if let Some((x, e)) = best {
-                    let fr = fr_a + (fr_b - fr_a) * x;
-                    return LinkRun {
-                        samples,
-                        event: e,
-                        ev_w: w,
-                        ev_s: self.s(w) + fr * len,
-                        ev_k: k + (kn - k) * x,
-                        ev_psi: psi + (pn - psi) * x,
-                    };
-                }
                 // within the tolerance, ride the lower bound where it rises (there it is the
                 // builder's own full-power curve); a flat or falling K_l that full power cannot
                 // hold (a climb) is not clamped, so the shortfall builds up to a Lower event
@@ -974,7 +987,7 @@ fn solve_section(sec: &Section) -> Built {
                         // downhill after a rise of the bounds) and meets an anchor only from
                         // above: switch to coasting earlier on this full-power curve instead
                         // of snapping K down (bisection on the switch point)
-                        if let Some((wexit, run2, res)) = link_coast(sec, &b, exit_lo.min(run.ev_w), run.ev_w) {
+                        if let Some((wexit, run2, res)) = link_coast(sec, &b, exit_lo.min(run.ev_w), run.ev_w, None) {
                             if res.abs() <= 1e-3 {
                                 for x in wexit + 1..=run.ev_w {
                                     b.k[x] = f64::NAN;
@@ -1003,7 +1016,19 @@ fn solve_section(sec: &Section) -> Built {
                     // case, shoot on the switch point to coasting along this full-power curve
                     let we = run.ev_w;
                     let wstart = exit_lo;
-                    match link_coast(sec, &b, wstart, we.max(wstart)) {
+                    // exits also inside the interval where full power meets K_u, up to the
+                    // meeting (a coast onto a braking arc a metre after a launch at a high β)
+                    let len = sec.s((we + 1).min(n - 1)) - sec.s(we);
+                    let tail = (len > 0.0 && we >= wstart).then(|| (((run.ev_s - sec.s(we)) / len).clamp(0.0, 1.0), run.ev_k));
+                    let mut coast = link_coast(sec, &b, wstart, we.max(wstart), None);
+                    if coast.as_ref().is_none_or(|c| c.2.abs() > 1e-3) && tail.is_some() {
+                        // (only where the grid exits leave it open: the tail's exits near the
+                        // meeting also reach a balance at K_s, a rejoin of no length)
+                        if let Some(c) = link_coast(sec, &b, wstart, we.max(wstart), tail).filter(|c| c.2.abs() <= 1e-3) {
+                            coast = Some(c);
+                        }
+                    }
+                    match coast {
                         Some((wexit, run2, res)) => {
                             fill_run(&mut b, &run2, false);
                             b.links += 1;
@@ -1086,7 +1111,7 @@ fn solve_section(sec: &Section) -> Built {
                             b.regime[x - 1] = Regime::PartialPower;
                         }
                         let lo = exit_lo.min(w);
-                        match link_coast(sec, &b, lo, j) {
+                        match link_coast(sec, &b, lo, j, None) {
                             Some((wexit, run, res)) => {
                                 b.links += 1;
                                 if res.abs() > 1e-3 {
@@ -1136,7 +1161,7 @@ fn solve_section(sec: &Section) -> Built {
             PathClass::NeedsBraking => {
                 // on the path but holding it needs braking off K_u: coast from here
                 b.psi[w] = 1.0;
-                match link_coast(sec, &b, exit_lo.min(w), w) {
+                match link_coast(sec, &b, exit_lo.min(w), w, None) {
                     Some((wexit, run, res)) => {
                         b.links += 1;
                         if res.abs() > 1e-3 {
@@ -1226,8 +1251,10 @@ fn backfill_full_power_psi(sec: &Section, b: &mut Built) {
 
 /// Bisection on the exit point s₁ ∈ [s(lo), s(hi)] of a coasting link leaving a ψ = 1 stretch
 /// whose K is `b.k` (partial power or full power). Returns (exit offset, run, residual).
-fn link_coast(sec: &Section, b: &Built, lo: usize, hi: usize) -> Option<(usize, LinkRun, f64)> {
-    let mut r = link_coast_inner(sec, b, lo, hi);
+/// `tail` = (θ, K): the stretch goes on into interval `hi` up to its fraction θ, where K is
+/// reached (full power meeting K_u inside that interval; K linear in between).
+fn link_coast(sec: &Section, b: &Built, lo: usize, hi: usize, tail: Option<(f64, f64)>) -> Option<(usize, LinkRun, f64)> {
+    let mut r = link_coast_inner(sec, b, lo, hi, tail);
     // A coast that closes only at a zero-length rejoin (ψ = 1 at once: the unstable balance at
     // K_s) or does not close at all, from a point on the lower bound: leaving K_l, ψ may jump
     // down (4.32 with h_K = +1 for the lower bound), so shoot on ψ(s⁺) ∈ (0, 1) there — at the
@@ -1253,12 +1280,20 @@ fn link_coast(sec: &Section, b: &Built, lo: usize, hi: usize) -> Option<(usize, 
     r
 }
 
-fn link_coast_inner(sec: &Section, b: &Built, lo: usize, hi: usize) -> Option<(usize, LinkRun, f64)> {
+fn link_coast_inner(sec: &Section, b: &Built, lo: usize, hi: usize, tail: Option<(f64, f64)>) -> Option<(usize, LinkRun, f64)> {
+    // the tail's last 10⁻⁶ of an interval is left out: an exit at the meeting itself is the
+    // meeting, not a coast
+    let tail = tail.filter(|t| t.0 > 2e-6).map(|(th, k)| (th - 1e-6, k, th));
     let eval = |x: f64| -> (usize, LinkRun, f64) {
-        // exit position x in [lo, hi] as a continuous offset; K on the stretch by interpolation
+        // exit position x in [lo, hi] (or [lo, hi + θ] with a tail) as a continuous offset; K
+        // on the stretch by interpolation
         let w = (x.floor() as usize).min(hi);
-        let frac = if w == hi { 0.0 } else { x - w as f64 };
-        let k = if w == hi { b.k[w] } else { b.k[w] + (b.k[w + 1] - b.k[w]) * frac };
+        let frac = if w == hi { tail.map_or(0.0, |t| (x - w as f64).clamp(0.0, t.0)) } else { x - w as f64 };
+        let k = match tail {
+            Some((_, kt, th)) if w == hi => b.k[w] + (kt - b.k[w]) * frac / th,
+            _ if w == hi => b.k[w],
+            _ => b.k[w] + (b.k[w + 1] - b.k[w]) * frac,
+        };
         let run = sec.run(w, frac, k, 1.0 - 1e-12, false);
         let r = sec.residual(&run);
         (w, run, r)
@@ -1266,7 +1301,7 @@ fn link_coast_inner(sec: &Section, b: &Built, lo: usize, hi: usize) -> Option<(u
     if b.k[lo..=hi].iter().any(|k| k.is_nan()) {
         return None;
     }
-    let (mut a, mut z) = (lo as f64, hi as f64);
+    let (mut a, mut z) = (lo as f64, hi as f64 + tail.map_or(0.0, |t| t.0));
     if cfg!(test) && std::env::var("PMP_TRACE2").is_ok() {
         for x in lo..=hi {
             let (_, r, res) = eval(x as f64);
@@ -1287,12 +1322,15 @@ fn link_coast_inner(sec: &Section, b: &Built, lo: usize, hi: usize) -> Option<(u
     if rz <= 0.0 {
         return Some((wz, runz, rz));
     }
-    let ds = (sec.s(hi) - sec.s(lo)).max(1e-9) / (hi - lo).max(1) as f64;
+    let ds = if hi > lo { (sec.s(hi) - sec.s(lo)) / (hi - lo) as f64 } else { sec.s((hi + 1).min(sec.n() - 1)) - sec.s(hi) }.max(1e-9);
     let mut best = (wz, runz, rz);
     let mut last_a = (wa, runa, ra);
     while (z - a) * ds > sec.tol_s {
         let m = 0.5 * (a + z);
         let (wm, runm, rm) = eval(m);
+        if cfg!(test) && std::env::var("PMP_TRACE2").is_ok() {
+            trace!("   bisect exit {m} -> {:?} at {} k {} psi {} res {rm}", runm.event, runm.ev_s, runm.ev_k, runm.ev_psi);
+        }
         if rm > 0.0 {
             z = m;
             best = (wm, runm, rm);
@@ -1676,15 +1714,35 @@ pub fn solve(corridor: &Corridor, force: &ForceModel, settings: &PmpSettings) ->
         // the builder's trajectory and kept when it closes the section at no higher cost, or
         // leaves it open too but costs less
         if built.status != SectionStatus::Solved {
-            let mut alt = built0;
+            let cost = |b: &Built| evaluate(corridor, i0..i1 + 1, &b.k, force, &settings.beta, settings.regen).0.cost_j;
+            let mut alt = built0.clone();
             regen::improve(&sec, &mut alt, true);
             regen::close_psi(&sec, &mut alt);
-            let cost = |b: &Built| evaluate(corridor, i0..i1 + 1, &b.k, force, &settings.beta, settings.regen).0.cost_j;
             let (ca, cb) = (cost(&alt), cost(&built));
             trace!("wide linking: {:?} cost {ca} against {:?} {cb}", alt.status, built.status);
             let closes = alt.status == SectionStatus::Solved && ca <= cb + 1e-4 * cb.abs();
             let cheaper = matches!(alt.status, SectionStatus::Approximate { .. }) && matches!(built.status, SectionStatus::Approximate { .. }) && ca < cb;
             if closes || cheaper {
+                built = alt;
+            }
+        }
+        if built.status != SectionStatus::Solved {
+            // the builder's own extremal, unlinked: a link may gain a few joules on the grid
+            // yet break the conditions (a sub-interval entry into K_u that the grid cannot
+            // place, taken instead by a coast whose ψ leaves its band); kept on the same terms
+            let mut alt = built0;
+            regen::close_psi(&sec, &mut alt);
+            let cost = |b: &Built| evaluate(corridor, i0..i1 + 1, &b.k, force, &settings.beta, settings.regen).0.cost_j;
+            let (ca, cb) = (cost(&alt), cost(&built));
+            trace!("builder unlinked: {:?} cost {ca} against {:?} {cb}", alt.status, built.status);
+            if let SectionStatus::Approximate { at_s_m, .. } = alt.status {
+                for w in 0..alt.k.len() {
+                    if (sec.s(w) - at_s_m).abs() <= 4.0 {
+                        trace!("   s {} k {} hi {} lo {} psi {} {:?}", sec.s(w), alt.k[w], sec.path.k_hi[w], sec.path.k_lo[w], alt.psi[w], alt.regime[w]);
+                    }
+                }
+            }
+            if alt.status == SectionStatus::Solved && ca <= cb + 1e-4 * cb.abs() {
                 built = alt;
             }
         }
@@ -1998,8 +2056,14 @@ pub(crate) mod tests {
             // an arc that meets a bound inside the interval (or leaves one inside it) changes ψ
             // by (4.22) over the part of the interval off the bound only: a fraction θ ∈ [0, 1]
             // of the whole interval's step, with its sign
-            let part_of_step = (on_upper || on_lower) && step != 0.0 && (-1e-9..=1.0 + 1e-9).contains(&(jump / step));
-            if part_of_step {
+            let fraction = step != 0.0 && (-1e-9..=1.0 + 1e-9).contains(&(jump / step));
+            let part_of_step = (on_upper || on_lower) && fraction;
+            // and so does an interval holding a switch between two bang arcs, with ψ at the
+            // threshold (1 or γ_r) written at the interval's start: (4.22) of the arc after the
+            // switch over the rest of the interval
+            let at_threshold = [1.0, f.gamma_r].iter().any(|&x| (sol.psi[i - 1] - x).abs() <= 2e-3);
+            let switch_inside = i >= 2 && sol.regime[i - 2] != sol.regime[i - 1] && at_threshold && fraction;
+            if part_of_step || switch_inside {
                 continue;
             }
             assert!((on_upper && jump > 0.0) || (on_lower && jump < 0.0), "ψ jumps by {jump} at s = {} off a bound or with the wrong sign", c.s_m[i]);
@@ -2508,6 +2572,25 @@ pub(crate) mod urban {
         assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
     }
 
+    /// Section 21 of the (1 km/h, 0.5) corridor with regeneration at β of 110 km/h: a launch on
+    /// a downhill into a 10–12 km/h crawl, where holding K_u needs regenerative braking from
+    /// 14108 m. Full power reaches K_u 0.26 m into the interval after 14105 m, and ψ falls by
+    /// 0.2 per metre at that speed, so the coast that takes ψ from 1 to γ_r as K reaches K_u
+    /// leaves full power inside that interval (14105.19 m) and meets K_u at 14106.65 m. Two
+    /// things hid it: the exits were searched on the grid only, and a run's substep split where
+    /// ψ crosses γ_r looked for events only at the substep's end (full regeneration after the
+    /// crossing pulled K back under K_u, so the meeting was missed and the coast fell to K_l).
+    #[test]
+    fn a_launch_coasts_onto_a_regeneration_arc_from_inside_an_interval() {
+        use crate::pmp::Beta;
+        let (p, d) = solved_section_and_its_reference((1.0, 0.5), 21, |_, force| Beta::Constant(force.beta_for_speed(110.0 / 3.6)), true);
+        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
+        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+        // the coast, not full power, is the regime just before the regeneration arc
+        let i = p.s_m.iter().position(|&s| s >= 14106.0).unwrap();
+        assert_eq!(p.regime[i], crate::pmp::Regime::Coasting, "regime at {} m", p.s_m[i]);
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K
@@ -2774,6 +2857,16 @@ pub(crate) mod urban {
                 let (tp, _) = pmp::evaluate(&c, i0..i1 + 1, &p.k_j[i0..=i1], &force, &beta, regen);
                 let (tq, _) = pmp::evaluate(&c, i0..i1 + 1, &d.k_j[i0..=i1], &force, &beta, regen);
                 println!("SEG {a}-{b}: pmp {:.1} J dp {:.1} J diff {:+.1} J (K at ends pmp {:.0} {:.0} dp {:.0} {:.0})", tp.cost_j, tq.cost_j, tp.cost_j - tq.cost_j, p.k_j[i0], p.k_j[i1], d.k_j[i0], d.k_j[i1]);
+            }
+        }
+        if std::env::var("CHECK").is_ok() {
+            // CHECK=1: the tests' independent necessary conditions on every solved section
+            // (each solved again alone)
+            for a in p.sections.iter().filter(|a| a.status == pmp::SectionStatus::Solved) {
+                let part = c.sections(a.section, a.section);
+                let q = pmp::solve(&part, &force, &st).unwrap();
+                let r = std::panic::catch_unwind(|| crate::pmp::tests::check_necessary_conditions(&part, &force, &beta, &q, regen));
+                println!("CHECK sec {} {}", a.section, if r.is_ok() { "ok" } else { "FAILS" });
             }
         }
         let (de, dt) = p.rel_diff(&d);

@@ -197,7 +197,9 @@ pub(super) fn close_psi(sec: &Section, b: &mut Built) {
     }
     let mut whole = Built { k: b.k.clone(), psi: vec![f64::NAN; n], regime: b.regime.clone(), links: b.links, status: SectionStatus::Solved };
     relabel(sec, &mut whole, 0, n - 1);
-    if reconstruct_psi(sec, &mut whole, 0, n - 1).is_none() {
+    let rec = reconstruct_psi(sec, &mut whole, 0, n - 1);
+    if cfg!(test) && std::env::var("PMP_TRACE").is_ok() { eprintln!("close_psi: reconstruction {:?}", rec.map(|(r, w)| (r, sec.s(w)))); }
+    if rec.is_none() {
         *b = whole;
     } else if let Some(refined) = refine_exits(sec, &whole) {
         *b = refined;
