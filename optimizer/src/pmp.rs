@@ -2591,6 +2591,26 @@ pub(crate) mod urban {
         assert_eq!(p.regime[i], crate::pmp::Regime::Coasting, "regime at {} m", p.s_m[i]);
     }
 
+    /// Section 4 of the (4 km/h, 1) corridor with regeneration at β of 95 km/h: a descent
+    /// steepening from 1.4 % to 7.6 % into a stop. Past 3940 m full regeneration no longer holds
+    /// the speed, so K rises on it into the braking curve of K_u, which ψ must reach at 0; by
+    /// (4.22) ψ on that arc is still below 0.1 at 3908 m, far from the γ_r of a switch from
+    /// coasting. The extremal slows down by full regeneration onto K_l where the hill steepens
+    /// and touches it there (a valley of the grade under a flat K_l), ψ jumping down at the touch
+    /// (4.32); the links now try such tangency points like corners of the bounds.
+    #[test]
+    fn full_regeneration_touches_the_lower_bound_where_the_descent_steepens() {
+        use crate::pmp::Beta;
+        let (p, d) = solved_section_and_its_reference((4.0, 1.0), 4, |_, force| Beta::Constant(force.beta_for_speed(95.0 / 3.6)), true);
+        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
+        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+        // the touch: v within 10⁻³ of v_l somewhere on 3925–3950 m, on full regeneration
+        let (c, _) = urban_corridor(4.0, 1.0);
+        let part = c.sections(4, 4);
+        let touch = (0..part.len()).filter(|&i| (3925.0..=3950.0).contains(&part.s_m[i])).any(|i| (p.v_mps[i] - part.v_lo_mps[i]).abs() <= 1e-3 * part.v_lo_mps[i] && p.regime[i] == crate::pmp::Regime::FullRegen);
+        assert!(touch, "no touch of K_l on full regeneration at 3925–3950 m");
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K

@@ -1174,6 +1174,21 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         }
         pre
     };
+    // where a free arc touches a smooth K_l from above: one that slows down onto K_l and
+    // speeds up again after it (a valley of the grade under K_l: full regeneration down a hill
+    // whose lower part the regenerative limit cannot hold), a tangency the links from grid
+    // points reach only to within one interval's change of K; ψ may jump down there (4.32)
+    let touch_arcs: Vec<&dyn Fn(f64) -> f64> = if sec.regen { vec![&full, &coast, &regen] } else { vec![&full, &coast] };
+    let tangent = |c: usize| {
+        let kl = &sec.path.k_lo;
+        let eps = |x: f64| 1e-9 * x.max(1.0);
+        kl[c] > 0.0
+            && touch_arcs.iter().any(|u| {
+                let before = integrate(sec, c - 1, kl[c], true, u);
+                let after = integrate(sec, c, kl[c], false, u);
+                before > kl[c - 1] + eps(kl[c - 1]) && after > kl[c + 1] + eps(kl[c + 1]) && before <= sec.path.k_hi[c - 1] && after <= sec.path.k_hi[c + 1]
+            })
+    };
     // corners of the bounds a free arc can touch from inside the corridor (K_l concave, K_u
     // convex at the point: a plateau's end, the start of a braking curve): (point, side)
     let corners: Vec<(usize, f64)> = (1..n - 1)
@@ -1187,10 +1202,14 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
             // flat K_u: a coast down onto K_u touches it where braking stops being needed, 4.32)
             let f = &sec.path.f_req_upper;
             let braking_ends = (f[c - 1] < 0.0) != (f[c] < 0.0) && kink(&sec.path.k_hi, 1.0).is_none();
-            [kink(&sec.path.k_lo, -1.0), kink(&sec.path.k_hi, 1.0), braking_ends.then_some((c, 1.0))]
+            let lower = kink(&sec.path.k_lo, -1.0).or_else(|| tangent(c).then_some((c, -1.0)));
+            [lower, kink(&sec.path.k_hi, 1.0), braking_ends.then_some((c, 1.0))]
         })
         .flatten()
         .collect();
+    if cfg!(test) && std::env::var("PMP_TRACE").is_ok() {
+        eprintln!("corners: {} ({} tangent to K_l) at {:?}", corners.len(), corners.iter().filter(|&&(c, side)| side < 0.0 && tangent(c)).count(), corners.iter().filter(|&&(c, side)| side < 0.0 && tangent(c)).map(|&(c, _)| sec.s(c)).take(12).collect::<Vec<_>>());
+    }
     // a link through a corner: an arc integrated backward from the corner until it crosses t
     // (the switch onto it lies inside the interval where it crosses, off the grid), then an arc
     // forward from the corner until it crosses t again — a touch placed exactly on the corner,
