@@ -2611,6 +2611,22 @@ pub(crate) mod urban {
         assert!(touch, "no touch of K_l on full regeneration at 3925–3950 m");
     }
 
+    /// Section 25 of the (4 km/h, 1) corridor with regeneration at β of 110 km/h: full
+    /// regeneration down to a falling K_u whose braking needs 400 N of friction beyond the
+    /// regenerative limit for 3 m (26847–26850 m) before regeneration alone holds it (26857 m
+    /// on). Arriving on the friction stretch would need ψ to jump down from 0.6 to 0 (4.32
+    /// allows only up on K_u); the extremal passes under it and meets K_u where partial
+    /// regeneration starts, ψ jumping up to γ_r. The links go through that point like a corner.
+    #[test]
+    fn full_regeneration_passes_under_a_friction_stretch_of_the_upper_bound() {
+        use crate::pmp::Beta;
+        let (p, d) = solved_section_and_its_reference((4.0, 1.0), 25, |_, force| Beta::Constant(force.beta_for_speed(110.0 / 3.6)), true);
+        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
+        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+        let i = p.s_m.iter().position(|&s| s >= 26848.0).unwrap();
+        assert_ne!(p.regime[i], crate::pmp::Regime::PartialBraking, "friction on K_u at {} m", p.s_m[i]);
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K

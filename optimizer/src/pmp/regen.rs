@@ -54,7 +54,7 @@
 //! [`crate::energy_dp`] finds the same structure on Urban Delivery: full regeneration down to
 //! K_l where v_lo steepens, friction along K_l, full regeneration again into the stop.
 
-use super::{Built, LOWER_TOL, PathClass, Regime, Section, SectionStatus, interval, note};
+use super::{Built, LOWER_TOL, PathClass, Regime, Section, SectionStatus, UpperKind, interval, note};
 
 /// Whether friction belongs on K_l along the whole section: γ_r P_br,max > β everywhere.
 pub(super) fn friction_on_lower(sec: &Section) -> bool {
@@ -1203,7 +1203,17 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
             let f = &sec.path.f_req_upper;
             let braking_ends = (f[c - 1] < 0.0) != (f[c] < 0.0) && kink(&sec.path.k_hi, 1.0).is_none();
             let lower = kink(&sec.path.k_lo, -1.0).or_else(|| tangent(c).then_some((c, -1.0)));
-            [lower, kink(&sec.path.k_hi, 1.0), braking_ends.then_some((c, 1.0))]
+            // (and where holding K_u goes from needing friction to regeneration alone: full
+            // regeneration passes under the steeper stretch before and meets K_u there, ψ
+            // jumping up to γ_r at the entry, 4.32 — arriving on the friction stretch would need
+            // a jump down to 0)
+            let label = |w: usize| match sec.upper_kind(w) {
+                UpperKind::Braking { label } => Some(label),
+                _ => None,
+            };
+            let regen_starts = sec.regen && label(c - 1) == Some(0.0) && label(c).is_some_and(|l| l > 0.0);
+            let upper = kink(&sec.path.k_hi, 1.0).or_else(|| (braking_ends || regen_starts).then_some((c, 1.0)));
+            [lower, upper]
         })
         .flatten()
         .collect();
