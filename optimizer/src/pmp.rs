@@ -2627,6 +2627,25 @@ pub(crate) mod urban {
         assert_ne!(p.regime[i], crate::pmp::Regime::PartialBraking, "friction on K_u at {} m", p.s_m[i]);
     }
 
+    /// Section 15 of the (1 km/h, 0.5) corridor with regeneration at β of 110 km/h: a drop of
+    /// the corridor from 36–38 to 25–27 km/h, whose K_u brakes by friction (28 kN) from 9031 m.
+    /// ψ must reach 0 there, and on full regeneration (4.22) moves it by 0.006 per metre, so a
+    /// switch from coasting at γ_r is 120 m too late. The extremal touches K_l where the falling
+    /// K_l is as steep as full regeneration (one metre after the plateau's end at 9008 m, under
+    /// the coast that passes over the corner), ψ jumping down there. The corner link's
+    /// backward arc starts on its own side of t and switches inside the first interval back.
+    #[test]
+    fn full_regeneration_touches_a_falling_lower_bound_below_a_coast() {
+        use crate::pmp::Beta;
+        let (p, d) = solved_section_and_its_reference((1.0, 0.5), 15, |_, force| Beta::Constant(force.beta_for_speed(110.0 / 3.6)), true);
+        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
+        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+        let (c, _) = urban_corridor(1.0, 0.5);
+        let part = c.sections(15, 15);
+        let touch = (0..part.len()).filter(|&i| (9008.5..=9012.0).contains(&part.s_m[i])).any(|i| (p.v_mps[i] - part.v_lo_mps[i]).abs() <= 1e-3 * part.v_lo_mps[i]);
+        assert!(touch, "no touch of the falling K_l at 9009–9012 m");
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K

@@ -1237,7 +1237,11 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
             for ub in &arcs {
                 let (mut k, mut w, mut cb) = (kb, c, 0.0);
                 let mut back: Vec<f64> = Vec::new(); // K at c − 1, c − 2, … on the arc
-                let (mut start, mut above) = (None, 0.0);
+                // (the corner off t — a tangency point below a coast that passes over it — is on
+                // its own side of t already: an arc that crosses t within the first interval
+                // back switches inside it)
+                let d0 = kb - t[c];
+                let (mut start, mut above) = (None, if d0.abs() > 1e-9 * kb.abs().max(1.0) + 1e-6 { d0.signum() } else { 0.0 });
                 while w > 0 && sec.s(c) - sec.s(w - 1) <= MAX_LINK_M {
                     let kp = integrate(sec, w - 1, k, true, ub);
                     // the side of t the arc leaves it on (going backward), then where it crosses
