@@ -2646,6 +2646,20 @@ pub(crate) mod urban {
         assert!(touch, "no touch of the falling K_l at 9009–9012 m");
     }
 
+    /// Section 7 of the (4 km/h, 1) corridor with regeneration at β of 95 km/h: a descent of
+    /// 4 % into a stop, K_u held by partial regeneration, then full regeneration into the last
+    /// metres, where K_u brakes harder than the regenerative limit P/v until that limit catches
+    /// up in the last interval. The exit from K_u is shot so that full regeneration meets the
+    /// friction stretch with ψ = 0 (closed there), and that stretch keeps the label of partial
+    /// braking, which the mean force over its interval (inside the range of P/v) did not give.
+    #[test]
+    fn full_regeneration_into_a_stop_meets_the_friction_stretch_with_psi_zero() {
+        use crate::pmp::Beta;
+        let (p, d) = solved_section_and_its_reference((4.0, 1.0), 7, |_, force| Beta::Constant(force.beta_for_speed(95.0 / 3.6)), true);
+        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
+        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K

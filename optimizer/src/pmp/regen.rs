@@ -230,6 +230,18 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
     let c0 = total(&b.k);
     let mut cur = b.clone();
     let mut changed = false;
+    // intervals on a friction stretch of K_u after a meeting shot with ψ = 0 there: partial
+    // braking, whatever the mean force says (near a stop the regenerative limit P/v rises over
+    // the interval through the braking K_u needs, and `relabel` takes it for full regeneration
+    // riding the bound)
+    let mut friction: Vec<usize> = Vec::new();
+    let hold_friction = |t: &mut Built, friction: &[usize]| {
+        for &w in friction {
+            if t.regime[w] == Regime::FullRegen {
+                t.regime[w] = Regime::PartialBraking;
+            }
+        }
+    };
     let mut a = 1;
     while a + 2 < n {
         let r = cur.regime[a];
@@ -249,10 +261,23 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
         let (lo_b, hi_b) = psi_band(sec, r);
         let side_a = bound_side(sec, cur.k[next], next);
         let side_e = bound_side(sec, cur.k[e], e);
+        if cfg!(test) && std::env::var("PMP_TRACE").is_ok() {
+            eprintln!("refine_exits: candidate {:?} {}..{} sides {side_a} {side_e} labels {l0} {l1}", r, sec.s(next), sec.s(e));
+        }
         let closed = |l: f64, up: f64| up == 0.0 || (up > 0.0 && hi_b <= l + 1e-12) || (up < 0.0 && lo_b >= l - 1e-12);
-        if side_e == 0.0 || !closed(l0, side_a) || !closed(l1, -side_e) {
+        // the label of K_u where the arc meets it: a run labelled up to a partial arc of
+        // regeneration may meet K_u a few metres before it, on a stretch that needs friction
+        // (ψ = 0, closed for full regeneration: the last metres into a stop, where the
+        // regenerative limit P/v catches up with K_u's deceleration)
+        let upper_label = |w: usize| match sec.upper_kind(w.min(n - 2)) {
+            UpperKind::Braking { label } => Some(label),
+            _ => None,
+        };
+        let meets_friction = side_e > 0.0 && (e.saturating_sub(3)..e).any(|w| bound_side(sec, cur.k[w + 1], w + 1) > 0.0 && upper_label(w) == Some(lo_b));
+        if side_e == 0.0 || !closed(l0, side_a) || !(closed(l1, -side_e) || meets_friction) {
             continue;
         }
+        let l_meet = |w: usize| if side_e > 0.0 { upper_label(w).filter(|&l| closed(l, -side_e)).unwrap_or(l1) } else { l1 };
         let bound_e = |w: usize, f: f64| if side_e > 0.0 { sec.k_hi_at(w, f) } else { sec.k_lo_at(w, f) };
         let anchor = |w: usize, f: f64| match side_a {
             x if x > 0.0 => sec.k_hi_at(w, f),
@@ -278,7 +303,7 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
                     let (ga, gb) = ((k - bound_e(w, fa)) * side_e, (kn - bound_e(w, fb)) * side_e);
                     if gb >= 0.0 {
                         let t = if ga < 0.0 { ga / (ga - gb) } else { 0.0 };
-                        return Some((pts, w as f64 + fa + (fb - fa) * t, p + (pn - p) * t));
+                        return Some((pts, w as f64 + fa + (fb - fa) * t, p + (pn - p) * t - l_meet(w)));
                     }
                     if kn < sec.path.k_lo[w.min(n - 1)].min(sec.path.k_lo[(w + 1).min(n - 1)]) * (1.0 - 1e-6) - 1.0 || kn > sec.path.k_hi[w].max(sec.path.k_hi[(w + 1).min(n - 1)]) * (1.0 + 1e-6) + 1.0 {
                         return None;
@@ -291,11 +316,14 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
             }
             None
         };
-        let res = |x: f64| shoot(x).map(|(_, _, p)| p - l1);
+        let res = |x: f64| shoot(x).map(|(_, _, r)| r);
         // a bracket next to the grid exit, the nearer side first
         let grid = next as f64;
         let lo_x = (grid - 1.0).max(1.0);
         let hi_x = (grid + 1.0).min((e - 1) as f64);
+        if cfg!(test) && std::env::var("PMP_TRACE").is_ok() {
+            eprintln!("refine_exits: arc {:?} {}..{} grid exit res {:?}, at {} {:?}, at {} {:?}", r, sec.s(next), sec.s(e), res(grid), lo_x, res(lo_x), hi_x, res(hi_x));
+        }
         let Some(r0) = res(grid) else { continue };
         let mut bracket = None;
         for &(u, v) in &[(lo_x, grid), (grid, hi_x)] {
@@ -334,7 +362,12 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
             t[w] = bound_e(w, 0.0);
         }
         let mut trial = Built { k: t, psi: vec![f64::NAN; n], regime: cur.regime.clone(), links: cur.links, status: SectionStatus::Solved };
+        let wm = meet.floor() as usize;
+        if side_e > 0.0 && upper_label(wm) == Some(0.0) && lo_b == 0.0 {
+            friction.extend((wm + 1..e).filter(|&w| upper_label(w) == Some(0.0) && bound_side(sec, trial.k[w], w) > 0.0 && bound_side(sec, trial.k[w + 1], w + 1) > 0.0));
+        }
         relabel(sec, &mut trial, 0, n - 1);
+        hold_friction(&mut trial, &friction);
         cur = trial;
         changed = true;
     }
@@ -344,8 +377,18 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
     let mut out = cur;
     out.psi = vec![f64::NAN; n];
     relabel(sec, &mut out, 0, n - 1);
-    let closes = reconstruct_psi(sec, &mut out, 0, n - 1).is_none();
+    hold_friction(&mut out, &friction);
+    let rec = reconstruct_psi(sec, &mut out, 0, n - 1);
+    let closes = rec.is_none();
     let feasible = (0..n).all(|w| feasibility_gap(sec, &out.k, w) == 0.0);
+    if cfg!(test) && std::env::var("PMP_TRACE").is_ok() {
+        eprintln!("refine_exits: result {:?} feasible {feasible} cost {:+.1} J", rec.map(|(r, w)| (r, sec.s(w))), total(&out.k) - c0);
+        if let Some((_, w0)) = rec {
+            for w in w0.saturating_sub(10)..(w0 + 3).min(n) {
+                eprintln!("   s {} k {:.1} hi {:.1} psi {:.4} {:?}", sec.s(w), out.k[w], sec.path.k_hi[w], out.psi[w], out.regime[w]);
+            }
+        }
+    }
     (closes && feasible && total(&out.k) <= c0 + 1e-4 * c0.abs()).then(|| {
         out.links += 1;
         out
