@@ -48,7 +48,12 @@
 //!   upper bound); the jump is found by shooting on ψ(s⁺) so that the coast ends with ψ = 1 on
 //!   the path.
 //! * **Short sections** whose full-power start never reaches a ψ = 1 anchor are solved by
-//!   shooting on the switch point from full power to coasting (equivalently on ψ(0)).
+//!   shooting on the switch point from full power to coasting (equivalently on ψ(0)). Where
+//!   full power meets a braking arc of K_u a metre after a launch (a crawl at a high β, ψ
+//!   falling by 0.2 per metre), the switch may lie inside the interval of the meeting: the
+//!   exits are shot up to the meeting itself where those on the grid leave the coast open.
+//!   A run's substep in which ψ crosses γ_r is split there, and K_u is looked for on both
+//!   pieces (full regeneration after the crossing would pull K back under K_u by the end).
 //! * **Exits on the full-power arc.** A stretch with ψ ≥ 1 runs from where full power starts
 //!   (a stop, the foot of a climb) through the anchor it reaches; a coast may leave it anywhere,
 //!   also before the anchor is reached (a 24 m crawl section where K_u is not worth reaching),

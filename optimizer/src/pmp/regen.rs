@@ -31,7 +31,11 @@
 //! step and a coast from beyond it back onto the trajectory. Three more kinds of link place
 //! what links from grid points reach only to one interval: an arc integrated *backward* from a
 //! corner of K_l or K_u (or of the braking need along K_u: where holding it starts or stops
-//! needing braking) until it crosses the trajectory, then forward from the corner (a touch
+//! needing braking, or goes from needing friction to regeneration alone — full regeneration
+//! passes under a stretch steeper than its limit and meets K_u there, ψ jumping up to γ_r, 4.32;
+//! or a point where a free arc touches a smooth K_l from above, slowing down onto it and
+//! speeding up after it, ψ jumping down there) until it crosses the trajectory (from the side
+//! of the trajectory the corner itself lies on), then forward from the corner (a touch
 //! exactly on the corner, the switch onto it inside an interval); an arc to the anchor K_s (or,
 //! with regeneration, to the singular arc K_sr of 4.29b) held there until the trajectory
 //! returns to it; and, with regeneration, every arc kept at or below B and following it from
@@ -45,7 +49,9 @@
 //! so the switch is placed inside it. A stretch within the touch tolerance (2·10⁻³ of K) of a
 //! bound whose closest point is a switch is a touch only if K reaches the bound there or inside
 //! an interval next to it. Where the rebuild still does not close, a coast's exit into a
-//! braking arc of a bound is shot off the grid on ψ ([`refine_exits`]). Links are taken best
+//! braking arc of a bound is shot off the grid on ψ ([`refine_exits`]; full regeneration into
+//! the last metres before a stop meets the stretch of K_u that still needs friction, ψ = 0,
+//! before the regenerative limit P/v catches up). Links are taken best
 //! first; where that leaves a section open, [`improve`] runs again from the builder's
 //! trajectory with `wide` linking: the non-overlapping set of links with the largest total gain
 //! per round ([`best_schedule`] over the undominated links of every start point,
