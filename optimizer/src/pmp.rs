@@ -2665,6 +2665,20 @@ pub(crate) mod urban {
         assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
     }
 
+    /// Section 13 of the (1 km/h, 0.5) corridor at β of 110 km/h: a 24 m crawl whose last coast
+    /// leaves K_u at 7300 m into the braking curve of the stop, ψ falling by 0.27 per metre. The
+    /// best link from the grid point 7300 m (116 J cheaper on the grid) puts the exit on the
+    /// grid, and ψ then arrives at the braking curve 0.04 below 0: the rebuild of ψ closes within
+    /// its slack of half an interval, the check does not. The exit is now shot off the grid
+    /// there too (`refine_exits`), and the section is `solved` 10⁻⁴ of its cost above the DP.
+    #[test]
+    fn a_crawl_coast_exit_placed_on_the_grid_is_shot_off_it_for_the_check() {
+        use crate::pmp::Beta;
+        let (p, d) = solved_section_and_its_reference((1.0, 0.5), 13, |_, force| Beta::Constant(force.beta_for_speed(110.0 / 3.6)), false);
+        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
+        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K

@@ -206,7 +206,7 @@ pub(super) fn close_psi(sec: &Section, b: &mut Built) {
     let rec = reconstruct_psi(sec, &mut whole, 0, n - 1);
     if cfg!(test) && std::env::var("PMP_TRACE").is_ok() { eprintln!("close_psi: reconstruction {:?}", rec.map(|(r, w)| (r, sec.s(w)))); }
     if rec.is_none() {
-        *b = whole;
+        *b = whole.clone();
     } else if let Some(refined) = refine_exits(sec, &whole) {
         *b = refined;
     }
@@ -215,7 +215,14 @@ pub(super) fn close_psi(sec: &Section, b: &mut Built) {
         if let Some(w) = (0..n).find(|&w| feasibility_gap(sec, &b.k, w) > 0.0) {
             b.status = SectionStatus::Approximate { at_s_m: sec.s(w), residual: -1.0 };
         } else if let Some((residual, w)) = verify(sec, b) {
-            b.status = SectionStatus::Approximate { at_s_m: sec.s(w), residual };
+            // a rebuild that closes only within its slack of half an interval (an exit that a
+            // link from a grid point put on the grid, ψ' of 0.27 per metre in a crawl) but
+            // fails the check: the exits shot off the grid, kept when the check passes
+            let refined = rec.is_none().then(|| refine_exits(sec, &whole)).flatten().filter(|r| r.status == SectionStatus::Solved && verify(sec, r).is_none());
+            match refined {
+                Some(r) => *b = r,
+                None => b.status = SectionStatus::Approximate { at_s_m: sec.s(w), residual },
+            }
         }
     }
 }
