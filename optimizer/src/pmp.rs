@@ -2206,6 +2206,23 @@ pub(crate) mod urban {
         (p, d)
     }
 
+    /// [`solved_section_and_its_reference`] at a constant β of v_s (km/h), and the PMP's cost
+    /// (4.12) at most 10⁻⁴ above the DP's.
+    fn solved_at_most_dp((dv, ns): (f64, f64), sec: u32, vs_kmh: f64, regen: bool) -> (crate::pmp::PmpSolution, crate::pmp::PmpSolution) {
+        let (p, d) = solved_section_and_its_reference((dv, ns), sec, |_, force| crate::pmp::Beta::Constant(force.beta_for_speed(vs_kmh / 3.6)), regen);
+        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
+        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+        (p, d)
+    }
+
+    /// Whether the solution on section `sec` of the (dv, ns) corridor has v within 10⁻³ of v_l
+    /// somewhere on `range` (m), and on full regeneration there if `on_regen`.
+    fn touches_lower(p: &crate::pmp::PmpSolution, (dv, ns): (f64, f64), sec: u32, range: std::ops::RangeInclusive<f64>, on_regen: bool) -> bool {
+        let (c, _) = urban_corridor(dv, ns);
+        let part = c.sections(sec, sec);
+        (0..part.len()).filter(|&i| range.contains(&part.s_m[i])).any(|i| (p.v_mps[i] - part.v_lo_mps[i]).abs() <= 1e-3 * part.v_lo_mps[i] && (!on_regen || p.regime[i] == crate::pmp::Regime::FullRegen))
+    }
+
     /// Real Urban Delivery sections 10–13 of the (4 km/h, 1) corridor at v_s = 35 km/h: a climb
     /// from a stop, a rise of the bounds on a downhill (full power would overshoot the path), a
     /// coast touching K_u at a corner and a 24 m crawl section that must not reach K_u. PMP and
@@ -2379,10 +2396,7 @@ pub(crate) mod urban {
     /// and the cost is not above the DP's (measured 0.07 % below).
     #[test]
     fn the_last_metre_into_a_stop_closes_the_coast_before_it() {
-        use crate::pmp::Beta;
-        let (p, d) = solved_section_and_its_reference((4.0, 1.0), 13, |_, force| Beta::Constant(force.beta_for_speed(35.0 / 3.6)), false);
-        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
-        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+        solved_at_most_dp((4.0, 1.0), 13, 35.0, false);
     }
 
     /// Section 9 of the (4 km/h, 1) corridor with regeneration at β of 40 km/h (72 m): partial
@@ -2411,10 +2425,7 @@ pub(crate) mod urban {
     /// +0.0004 %, the DP's 0.01 m/s speed grid).
     #[test]
     fn an_exit_from_the_upper_bound_inside_an_interval_keeps_the_builders_coast() {
-        use crate::pmp::Beta;
-        let (p, d) = solved_section_and_its_reference((4.0, 1.0), 1, |_, force| Beta::Constant(force.beta_for_speed(110.0 / 3.6)), false);
-        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
-        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+        solved_at_most_dp((4.0, 1.0), 1, 110.0, false);
     }
 
     /// Section 12 of the (4 km/h, 1) corridor at β of 110 km/h (144 m): full power along K_l
@@ -2426,10 +2437,7 @@ pub(crate) mod urban {
     /// switch is placed inside it (`split`): `solved`, the cost is the DP's (measured +0.0001 %).
     #[test]
     fn full_power_leaving_the_lower_bound_switches_inside_the_interval() {
-        use crate::pmp::Beta;
-        let (p, d) = solved_section_and_its_reference((4.0, 1.0), 12, |_, force| Beta::Constant(force.beta_for_speed(110.0 / 3.6)), false);
-        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
-        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+        solved_at_most_dp((4.0, 1.0), 12, 110.0, false);
     }
 
     /// Section 23 of the (4 km/h, 1) corridor at β of 70 km/h (5.8 km): full power up the
@@ -2467,10 +2475,7 @@ pub(crate) mod urban {
     /// (measured +0.0016 %, the DP's 0.01 m/s speed grid).
     #[test]
     fn a_shot_coast_is_not_blended_with_the_braking_arc_it_meets() {
-        use crate::pmp::Beta;
-        let (p, d) = solved_section_and_its_reference((4.0, 1.0), 9, |_, force| Beta::Constant(force.beta_for_speed(90.0 / 3.6)), false);
-        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
-        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+        solved_at_most_dp((4.0, 1.0), 9, 90.0, false);
     }
 
     /// Section 21 of the (4 km/h, 1) corridor at β of 110 km/h (108 m): full power from the stop,
@@ -2483,10 +2488,7 @@ pub(crate) mod urban {
     /// cost is the DP's (measured +0.0004 %).
     #[test]
     fn a_switch_the_builder_shot_inside_an_interval_passes_the_check() {
-        use crate::pmp::Beta;
-        let (p, d) = solved_section_and_its_reference((4.0, 1.0), 21, |_, force| Beta::Constant(force.beta_for_speed(110.0 / 3.6)), false);
-        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
-        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+        solved_at_most_dp((4.0, 1.0), 21, 110.0, false);
     }
 
     /// Section 6 of the (4 km/h, 1) corridor at β of 90 km/h (288 m): the builder left a coast
@@ -2498,10 +2500,7 @@ pub(crate) mod urban {
     /// (measured 0.012 % below it: the DP's 0.01 m/s speed grid).
     #[test]
     fn a_grid_exit_into_the_braking_curve_is_shot_off_the_grid() {
-        use crate::pmp::Beta;
-        let (p, d) = solved_section_and_its_reference((4.0, 1.0), 6, |_, force| Beta::Constant(force.beta_for_speed(90.0 / 3.6)), false);
-        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
-        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+        solved_at_most_dp((4.0, 1.0), 6, 90.0, false);
     }
 
     /// Section 25 of the benchmark corridor (1 km/h, 0.5; β per subsection) with RK4 steps of
@@ -2537,10 +2536,7 @@ pub(crate) mod urban {
     /// corner of the corner links: `solved`, the cost is the DP's (measured 0.004 % below it).
     #[test]
     fn a_coast_touches_k_u_where_holding_it_stops_needing_braking() {
-        use crate::pmp::Beta;
-        let (p, d) = solved_section_and_its_reference((1.0, 1.0), 13, |_, force| Beta::Constant(force.beta_for_speed(94.05 / 3.6)), false);
-        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
-        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+        solved_at_most_dp((1.0, 1.0), 13, 94.05, false);
     }
 
     /// Section 3 of the benchmark corridor (1 km/h, 0.5) with β per subsection: on the climb from
@@ -2571,10 +2567,7 @@ pub(crate) mod urban {
     /// (0.9 kJ below it). The interval now carries the coast up to the meeting.
     #[test]
     fn a_coast_onto_a_flat_upper_bound_meets_it_inside_the_interval() {
-        use crate::pmp::Beta;
-        let (p, d) = solved_section_and_its_reference((4.0, 1.0), 19, |_, force| Beta::Constant(force.beta_for_speed(110.0 / 3.6)), false);
-        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
-        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+        solved_at_most_dp((4.0, 1.0), 19, 110.0, false);
     }
 
     /// Section 21 of the (1 km/h, 0.5) corridor with regeneration at β of 110 km/h: a launch on
@@ -2587,10 +2580,7 @@ pub(crate) mod urban {
     /// crossing pulled K back under K_u, so the meeting was missed and the coast fell to K_l).
     #[test]
     fn a_launch_coasts_onto_a_regeneration_arc_from_inside_an_interval() {
-        use crate::pmp::Beta;
-        let (p, d) = solved_section_and_its_reference((1.0, 0.5), 21, |_, force| Beta::Constant(force.beta_for_speed(110.0 / 3.6)), true);
-        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
-        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+        let (p, _) = solved_at_most_dp((1.0, 0.5), 21, 110.0, true);
         // the coast, not full power, is the regime just before the regeneration arc
         let i = p.s_m.iter().position(|&s| s >= 14106.0).unwrap();
         assert_eq!(p.regime[i], crate::pmp::Regime::Coasting, "regime at {} m", p.s_m[i]);
@@ -2605,15 +2595,8 @@ pub(crate) mod urban {
     /// (4.32); the links now try such tangency points like corners of the bounds.
     #[test]
     fn full_regeneration_touches_the_lower_bound_where_the_descent_steepens() {
-        use crate::pmp::Beta;
-        let (p, d) = solved_section_and_its_reference((4.0, 1.0), 4, |_, force| Beta::Constant(force.beta_for_speed(95.0 / 3.6)), true);
-        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
-        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
-        // the touch: v within 10⁻³ of v_l somewhere on 3925–3950 m, on full regeneration
-        let (c, _) = urban_corridor(4.0, 1.0);
-        let part = c.sections(4, 4);
-        let touch = (0..part.len()).filter(|&i| (3925.0..=3950.0).contains(&part.s_m[i])).any(|i| (p.v_mps[i] - part.v_lo_mps[i]).abs() <= 1e-3 * part.v_lo_mps[i] && p.regime[i] == crate::pmp::Regime::FullRegen);
-        assert!(touch, "no touch of K_l on full regeneration at 3925–3950 m");
+        let (p, _) = solved_at_most_dp((4.0, 1.0), 4, 95.0, true);
+        assert!(touches_lower(&p, (4.0, 1.0), 4, 3925.0..=3950.0, true), "no touch of K_l on full regeneration at 3925–3950 m");
     }
 
     /// Section 25 of the (4 km/h, 1) corridor with regeneration at β of 110 km/h: full
@@ -2624,10 +2607,7 @@ pub(crate) mod urban {
     /// regeneration starts, ψ jumping up to γ_r. The links go through that point like a corner.
     #[test]
     fn full_regeneration_passes_under_a_friction_stretch_of_the_upper_bound() {
-        use crate::pmp::Beta;
-        let (p, d) = solved_section_and_its_reference((4.0, 1.0), 25, |_, force| Beta::Constant(force.beta_for_speed(110.0 / 3.6)), true);
-        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
-        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+        let (p, _) = solved_at_most_dp((4.0, 1.0), 25, 110.0, true);
         let i = p.s_m.iter().position(|&s| s >= 26848.0).unwrap();
         assert_ne!(p.regime[i], crate::pmp::Regime::PartialBraking, "friction on K_u at {} m", p.s_m[i]);
     }
@@ -2641,14 +2621,8 @@ pub(crate) mod urban {
     /// backward arc starts on its own side of t and switches inside the first interval back.
     #[test]
     fn full_regeneration_touches_a_falling_lower_bound_below_a_coast() {
-        use crate::pmp::Beta;
-        let (p, d) = solved_section_and_its_reference((1.0, 0.5), 15, |_, force| Beta::Constant(force.beta_for_speed(110.0 / 3.6)), true);
-        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
-        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
-        let (c, _) = urban_corridor(1.0, 0.5);
-        let part = c.sections(15, 15);
-        let touch = (0..part.len()).filter(|&i| (9008.5..=9012.0).contains(&part.s_m[i])).any(|i| (p.v_mps[i] - part.v_lo_mps[i]).abs() <= 1e-3 * part.v_lo_mps[i]);
-        assert!(touch, "no touch of the falling K_l at 9009–9012 m");
+        let (p, _) = solved_at_most_dp((1.0, 0.5), 15, 110.0, true);
+        assert!(touches_lower(&p, (1.0, 0.5), 15, 9008.5..=9012.0, false), "no touch of the falling K_l at 9009–9012 m");
     }
 
     /// Section 7 of the (4 km/h, 1) corridor with regeneration at β of 95 km/h: a descent of
@@ -2659,10 +2633,7 @@ pub(crate) mod urban {
     /// braking, which the mean force over its interval (inside the range of P/v) did not give.
     #[test]
     fn full_regeneration_into_a_stop_meets_the_friction_stretch_with_psi_zero() {
-        use crate::pmp::Beta;
-        let (p, d) = solved_section_and_its_reference((4.0, 1.0), 7, |_, force| Beta::Constant(force.beta_for_speed(95.0 / 3.6)), true);
-        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
-        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+        solved_at_most_dp((4.0, 1.0), 7, 95.0, true);
     }
 
     /// Section 13 of the (1 km/h, 0.5) corridor at β of 110 km/h: a 24 m crawl whose last coast
@@ -2673,10 +2644,7 @@ pub(crate) mod urban {
     /// there too (`refine_exits`), and the section is `solved` 10⁻⁴ of its cost above the DP.
     #[test]
     fn a_crawl_coast_exit_placed_on_the_grid_is_shot_off_it_for_the_check() {
-        use crate::pmp::Beta;
-        let (p, d) = solved_section_and_its_reference((1.0, 0.5), 13, |_, force| Beta::Constant(force.beta_for_speed(110.0 / 3.6)), false);
-        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
-        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+        solved_at_most_dp((1.0, 0.5), 13, 110.0, false);
     }
 
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
