@@ -1718,8 +1718,8 @@ pub fn solve(corridor: &Corridor, force: &ForceModel, settings: &PmpSettings) ->
         // set of links per round, corner links from anywhere in the corridor) is tried from
         // the builder's trajectory and kept when it closes the section at no higher cost, or
         // leaves it open too but costs less
+        let cost = |b: &Built| evaluate(corridor, i0..i1 + 1, &b.k, force, &settings.beta, settings.regen).0.cost_j;
         if built.status != SectionStatus::Solved {
-            let cost = |b: &Built| evaluate(corridor, i0..i1 + 1, &b.k, force, &settings.beta, settings.regen).0.cost_j;
             let mut alt = built0.clone();
             regen::improve(&sec, &mut alt, true);
             regen::close_psi(&sec, &mut alt);
@@ -1737,18 +1737,13 @@ pub fn solve(corridor: &Corridor, force: &ForceModel, settings: &PmpSettings) ->
             // place, taken instead by a coast whose ψ leaves its band); kept on the same terms
             let mut alt = built0;
             regen::close_psi(&sec, &mut alt);
-            let cost = |b: &Built| evaluate(corridor, i0..i1 + 1, &b.k, force, &settings.beta, settings.regen).0.cost_j;
-            let (ca, cb) = (cost(&alt), cost(&built));
-            trace!("builder unlinked: {:?} cost {ca} against {:?} {cb}", alt.status, built.status);
-            if let SectionStatus::Approximate { at_s_m, .. } = alt.status {
-                for w in 0..alt.k.len() {
-                    if (sec.s(w) - at_s_m).abs() <= 4.0 {
-                        trace!("   s {} k {} hi {} lo {} psi {} {:?}", sec.s(w), alt.k[w], sec.path.k_hi[w], sec.path.k_lo[w], alt.psi[w], alt.regime[w]);
-                    }
+            trace!("builder unlinked: {:?}", alt.status);
+            if alt.status == SectionStatus::Solved {
+                let (ca, cb) = (cost(&alt), cost(&built));
+                trace!("builder unlinked: cost {ca} against {:?} {cb}", built.status);
+                if ca <= cb + 1e-4 * cb.abs() {
+                    built = alt;
                 }
-            }
-            if alt.status == SectionStatus::Solved && ca <= cb + 1e-4 * cb.abs() {
-                built = alt;
             }
         }
         k[i0..=i1].copy_from_slice(&built.k);

@@ -62,6 +62,15 @@
 
 use super::{Built, LOWER_TOL, PathClass, Regime, Section, SectionStatus, UpperKind, interval, note};
 
+/// The label ψ of holding K_u on interval w where that needs braking (0 with friction, γ_r by
+/// regeneration alone; [`Section::upper_kind`]), `None` where it needs none or is no extremal.
+fn braking_label(sec: &Section, w: usize) -> Option<f64> {
+    match sec.upper_kind(w) {
+        UpperKind::Braking { label } => Some(label),
+        _ => None,
+    }
+}
+
 /// Whether friction belongs on K_l along the whole section: γ_r P_br,max > β everywhere.
 pub(super) fn friction_on_lower(sec: &Section) -> bool {
     let lim = sec.force.gamma_r * sec.force.p_rb_max_w;
@@ -282,10 +291,7 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
         // regeneration may meet K_u a few metres before it, on a stretch that needs friction
         // (ψ = 0, closed for full regeneration: the last metres into a stop, where the
         // regenerative limit P/v catches up with K_u's deceleration)
-        let upper_label = |w: usize| match sec.upper_kind(w.min(n - 2)) {
-            UpperKind::Braking { label } => Some(label),
-            _ => None,
-        };
+        let upper_label = |w: usize| braking_label(sec, w.min(n - 2));
         let meets_friction = side_e > 0.0 && (e.saturating_sub(3)..e).any(|w| bound_side(sec, cur.k[w + 1], w + 1) > 0.0 && upper_label(w) == Some(lo_b));
         if side_e == 0.0 || !closed(l0, side_a) || !(closed(l1, -side_e) || meets_friction) {
             continue;
@@ -1263,11 +1269,7 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
             // regeneration passes under the steeper stretch before and meets K_u there, ψ
             // jumping up to γ_r at the entry, 4.32 — arriving on the friction stretch would need
             // a jump down to 0)
-            let label = |w: usize| match sec.upper_kind(w) {
-                UpperKind::Braking { label } => Some(label),
-                _ => None,
-            };
-            let regen_starts = sec.regen && label(c - 1) == Some(0.0) && label(c).is_some_and(|l| l > 0.0);
+            let regen_starts = sec.regen && braking_label(sec, c - 1) == Some(0.0) && braking_label(sec, c).is_some_and(|l| l > 0.0);
             let upper = kink(&sec.path.k_hi, 1.0).or_else(|| (braking_ends || regen_starts).then_some((c, 1.0)));
             [lower, upper]
         })
