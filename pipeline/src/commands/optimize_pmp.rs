@@ -15,6 +15,9 @@
 //! * `<dv>_<nsigma>_<regen|noregen>/corridor.parquet` and `trajectory.parquet` (table
 //!   `pmp_trajectory`) for the run of the sweep closest to the benchmark's trip time, and
 //!   `benchmark/` for the benchmark.
+//! * `<dv>_<nsigma>_<regen|noregen>/sections.csv`: the status of every stop-to-stop section of
+//!   that run (where ψ does not close on an `approximate` one, and by how much), and
+//!   `sweep.csv`: every run of the corridor's β sweep with its status and open sections.
 //! * `fig_4_2_energy_vs_time.svg` (each corridor's sweep, the benchmark trip time) and
 //!   `fig_4_5_section.svg` (speeds of one section for a few corridors with their bounds).
 
@@ -80,9 +83,14 @@ pub fn parse_grid(s: &str) -> anyhow::Result<Vec<(f64, f64)>> {
 }
 
 /// One run of the sweep.
-#[derive(Debug, Clone, Copy, serde::Serialize)]
+#[derive(Debug, Clone, serde::Serialize)]
 pub struct SweepPoint {
     pub beta: f64,
+    /// Status of the run (`solved`, `approximate`, `infeasible`; for an interpolated point the
+    /// two runs' statuses joined by `/` unless both are solved).
+    pub status: String,
+    /// Sections whose status is not `solved` (for an interpolated point: in either run).
+    pub open_sections: Vec<u32>,
     pub trip_time_s: f64,
     pub energy_in_j: f64,
     pub energy_regen_j: f64,
@@ -97,6 +105,8 @@ impl SweepPoint {
         let t = &s.totals;
         SweepPoint {
             beta,
+            status: s.status.label().to_string(),
+            open_sections: s.sections.iter().filter(|x| x.status != pmp::SectionStatus::Solved).map(|x| x.section).collect(),
             trip_time_s: t.trip_time_s,
             energy_in_j: t.energy_in_j,
             energy_regen_j: t.energy_regen_j,
@@ -108,8 +118,13 @@ impl SweepPoint {
     }
     fn lerp(a: &Self, b: &Self, x: f64) -> Self {
         let l = |p: f64, q: f64| p + (q - p) * x;
+        let mut open: Vec<u32> = a.open_sections.iter().chain(&b.open_sections).copied().collect();
+        open.sort_unstable();
+        open.dedup();
         SweepPoint {
             beta: l(a.beta, b.beta),
+            status: if a.status == "solved" && b.status == "solved" { "solved".to_string() } else { format!("{}/{}", a.status, b.status) },
+            open_sections: open,
             trip_time_s: l(a.trip_time_s, b.trip_time_s),
             energy_in_j: l(a.energy_in_j, b.energy_in_j),
             energy_regen_j: l(a.energy_regen_j, b.energy_regen_j),
@@ -169,16 +184,17 @@ pub fn sweep_to_time(corridor: &Corridor, force: &ForceModel, regen: bool, t_tar
     let (at, closest, status) = match (below, above) {
         (Some(b), Some(a)) => {
             let x = (t_target - a.1.trip_time_s) / (b.1.trip_time_s - a.1.trip_time_s);
-            let st = if a.2.status.label() == "solved" && b.2.status.label() == "solved" { "solved".to_string() } else { format!("{}/{}", a.2.status.label(), b.2.status.label()) };
             let closest = if (a.1.trip_time_s - t_target).abs() < (t_target - b.1.trip_time_s).abs() { a.2.clone() } else { b.2.clone() };
-            (SweepPoint::lerp(&a.1, &b.1, x), closest, st)
+            let at = SweepPoint::lerp(&a.1, &b.1, x);
+            let st = at.status.clone();
+            (at, closest, st)
         }
         _ => {
             let p = pts.iter().min_by(|a, b| (a.1.trip_time_s - t_target).abs().total_cmp(&(b.1.trip_time_s - t_target).abs())).context("empty sweep")?;
-            (p.1, p.2.clone(), "time_not_bracketed".to_string())
+            (p.1.clone(), p.2.clone(), "time_not_bracketed".to_string())
         }
     };
-    let mut sweep: Vec<SweepPoint> = pts.iter().map(|x| x.1).collect();
+    let mut sweep: Vec<SweepPoint> = pts.iter().map(|x| x.1.clone()).collect();
     sweep.sort_by(|a, b| a.beta.total_cmp(&b.beta));
     Ok((at, sweep, closest, status, t0.elapsed().as_secs_f64()))
 }
@@ -246,7 +262,7 @@ pub fn study(bench: &Corridor, corridors: &[(f64, f64, Corridor)], force: &Force
         nsigma: 0.5,
         regen: false,
         benchmark: true,
-        at_bench: bp,
+        at_bench: bp.clone(),
         status: bsol.status.label().to_string(),
         solve_time_s: t0.elapsed().as_secs_f64(),
         sweep: vec![bp],
@@ -294,8 +310,54 @@ pub fn savings_frame(rows: &[StudyRow], force: &ForceModel) -> anyhow::Result<Da
         // of the sweep's run closest to the benchmark's trip time (the one whose trajectory is written)
         "sections" => rows.iter().map(|r| r.closest.sections.len() as u32).collect::<Vec<_>>(),
         "sections_solved" => rows.iter().map(|r| solved_sections(&r.closest)).collect::<Vec<_>>(),
+        // of either run interpolated to the benchmark's trip time, `;`-separated
+        "open_sections" => rows.iter().map(|r| join_sections(&r.at_bench.open_sections)).collect::<Vec<_>>(),
     )?;
     Ok(df)
+}
+
+/// `sections.csv`: one line per stop-to-stop section of a solve, with its status, so that a
+/// user sees which sections are `approximate` and where they are on the road.
+pub fn sections_csv(sol: &PmpSolution) -> String {
+    let mut s = String::from("section,s_start_m,s_end_m,status,open_at_m,residual,links,energy_in_j,energy_regen_j,energy_net_j,trip_time_s,cost_j\n");
+    for x in &sol.sections {
+        let t = &x.totals;
+        let (status, at, res) = match x.status {
+            pmp::SectionStatus::Solved => ("solved", String::new(), String::new()),
+            pmp::SectionStatus::Approximate { at_s_m, residual } => ("approximate", format!("{at_s_m:.2}"), format!("{residual:.4}")),
+            pmp::SectionStatus::Infeasible { at_s_m } => ("infeasible", format!("{at_s_m:.2}"), String::new()),
+        };
+        s.push_str(&format!(
+            "{},{:.2},{:.2},{status},{at},{res},{},{:.1},{:.1},{:.1},{:.3},{:.1}\n",
+            x.section,
+            x.s_start_m,
+            x.s_end_m,
+            x.links,
+            t.energy_in_j,
+            t.energy_regen_j,
+            t.energy_net_j,
+            t.trip_time_s,
+            t.cost_j
+        ));
+    }
+    s
+}
+
+/// `sweep.csv`: every run of a corridor's β sweep (the points of figure 4.2), with its status
+/// and its open sections (`;`-separated section indices).
+pub fn sweep_csv(sweep: &[SweepPoint], force: &ForceModel) -> String {
+    let rho_a_cd = force.beta_for_speed(1.0);
+    let mut s = String::from("beta,v_s_kmh,trip_time_s,energy_in_j,energy_regen_j,energy_net_j,status,open_sections\n");
+    for p in sweep {
+        let vs = if p.beta.is_finite() { format!("{:.3}", 3.6 * (p.beta / rho_a_cd).cbrt()) } else { String::new() };
+        let beta = if p.beta.is_finite() { format!("{:.6}", p.beta) } else { String::new() };
+        s.push_str(&format!("{beta},{vs},{:.3},{:.1},{:.1},{:.1},{},{}\n", p.trip_time_s, p.energy_in_j, p.energy_regen_j, p.energy_net_j, p.status, join_sections(&p.open_sections)));
+    }
+    s
+}
+
+fn join_sections(v: &[u32]) -> String {
+    v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(";")
 }
 
 /// Sections of a solve whose ψ closed and whose necessary conditions hold (`solved`).
@@ -312,7 +374,7 @@ pub fn savings_markdown(rows: &[StudyRow], force: &ForceModel, cycle_name: &str)
         "# PMP corridor study (thesis 4.5.1) on `{cycle_name}`\n\nBenchmark: corridor v∆ = 1 km/h, nΣ = 0.5, β per subsection from v_ref (4.14), no regeneration: \
 net energy {:.2} MJ, driving time {:.1} s. Every other corridor: β swept and energy interpolated to the benchmark's trip time (fig. 4.2). \
 Losses are normalised by the benchmark's net energy (figs. 4.3, 4.4). Thesis (Trosa cycle, no regeneration): 6.6 % at (4 km/h, 1).\n\n\
-| v∆ km/h | nΣ | regen | energy in % | regen MJ | net MJ | trip s | v_s km/h | savings % | air % | rolling % | braking % | status | sections solved | solve s |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+| v∆ km/h | nΣ | regen | energy in % | regen MJ | net MJ | trip s | v_s km/h | savings % | air % | rolling % | braking % | status | sections solved | open sections | solve s |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
         e_b / 1e6,
         t_b
     );
@@ -320,7 +382,7 @@ Losses are normalised by the benchmark's net energy (figs. 4.3, 4.4). Thesis (Tr
         let p = &r.at_bench;
         let vs = if p.beta.is_finite() { format!("{:.1}", 3.6 * (p.beta / rho_a_cd).cbrt()) } else { "v_ref".into() };
         s.push_str(&format!(
-            "| {}{} | {} | {} | {:.1} | {:.2} | {:.3} | {:.1} | {} | {:.2} | {:.1} | {:.1} | {:.1} | {} | {}/{} | {:.2} |\n",
+            "| {}{} | {} | {} | {:.1} | {:.2} | {:.3} | {:.1} | {} | {:.2} | {:.1} | {:.1} | {:.1} | {} | {}/{} | {} | {:.2} |\n",
             r.dv_kmh,
             if r.benchmark { " (benchmark)" } else { "" },
             r.nsigma,
@@ -337,6 +399,7 @@ Losses are normalised by the benchmark's net energy (figs. 4.3, 4.4). Thesis (Tr
             r.status,
             solved_sections(&r.closest),
             r.closest.sections.len(),
+            join_sections(&p.open_sections),
             r.solve_time_s
         ));
     }
@@ -420,6 +483,8 @@ pub fn write_outputs(out: &Path, rows: &[StudyRow], force: &ForceModel, cycle_na
         let dir = if r.benchmark { out.join("benchmark") } else { out.join(dir_name(r.dv_kmh, r.nsigma, r.regen)) };
         write_corridor(&dir.join("corridor.parquet"), &r.corridor, settings)?;
         write_trajectory(&dir.join("trajectory.parquet"), &r.closest, force, &r.corridor, settings)?;
+        crate::io::write_text(&dir.join("sections.csv"), &sections_csv(&r.closest))?;
+        crate::io::write_text(&dir.join("sweep.csv"), &sweep_csv(&r.sweep, force))?;
     }
     let mut df = savings_frame(rows, force)?;
     crate::io::write_parquet(&out.join("savings.parquet"), &mut df, &metadata(&corridor_schemas::PMP_SAVINGS, settings))?;

@@ -99,3 +99,75 @@ fn whole_cycle() {
     }
     assert!(outside.is_empty(), "outside the tolerances: {outside:#?}");
 }
+
+/// `corridor optimize pmp` end to end on the short Urban Delivery cycle of `tests/cases/dp-short`
+/// (five stops, 3216 m), thesis-ch4, the (4 km/h, 1) corridor with and without regeneration,
+/// four runs per β sweep, 1 m steps: the output contract (files and columns the issue pins, and
+/// the per-corridor `sections.csv` and `sweep.csv`), the study's invariants (every row at the
+/// benchmark's trip time, savings > 0, regeneration using less net energy, the open sections
+/// listed where a row is not solved), and the savings table against
+/// `tests/cases/pmp-short/expected/savings.csv` (energies 1 kJ, times 0.1 s, savings 0.01 %).
+#[test]
+fn pmp_study_short_urban_delivery() {
+    use corridor_pipeline::cli::Global;
+    use corridor_pipeline::commands::optimize_pmp::{Args, run};
+    use polars::prelude::*;
+    let out = crate::util::tmp("pmp-short");
+    let args = Args {
+        cycle: root().join("tests/cases/dp-short/cycle.vdri"),
+        stats: root().join("sample-data/stats/deceleration_stats.parquet"),
+        vehicle: "thesis-ch4".into(),
+        regen: true,
+        grid: "dv=4:nsigma=1".into(),
+        out: out.clone(),
+        sweep: 4,
+        h_max_m: 1.0,
+    };
+    let code = run(args, &Global { quiet: true }).expect("optimize pmp runs");
+    let df = corridor_pipeline::io::read_parquet(&out.join("savings.parquet")).unwrap();
+    for col in ["dv_kmh", "nsigma", "regen", "benchmark", "energy_in_j", "energy_regen_j", "energy_net_j", "trip_time_s", "beta", "savings_pct", "status", "solve_time_s", "sections", "sections_solved", "open_sections"] {
+        assert!(df.column(col).is_ok(), "savings.parquet lacks `{col}`");
+    }
+    assert_eq!(df.height(), 3, "benchmark + (4, 1) without and with regeneration");
+    for dir in ["benchmark", "4_1_noregen", "4_1_regen"] {
+        for f in ["corridor.parquet", "trajectory.parquet", "sections.csv", "sweep.csv"] {
+            assert!(out.join(dir).join(f).exists(), "{dir}/{f} missing");
+        }
+        let t = corridor_pipeline::io::read_parquet(&out.join(dir).join("trajectory.parquet")).unwrap();
+        for col in ["s_m", "t_s", "v_mps", "k_j", "psi", "regime", "f_t_n", "f_br_n", "f_bl_n", "section"] {
+            assert!(t.column(col).is_ok(), "{dir}/trajectory.parquet lacks `{col}`");
+        }
+        // one line per stop-to-stop section (five stops: four sections), statuses known
+        let sections = std::fs::read_to_string(out.join(dir).join("sections.csv")).unwrap();
+        let rows: Vec<&str> = sections.lines().skip(1).collect();
+        assert_eq!(rows.len(), 4, "{dir}/sections.csv:\n{sections}");
+        assert!(rows.iter().all(|r| ["solved", "approximate", "infeasible"].contains(&r.split(',').nth(3).unwrap())), "{sections}");
+        let sweep = std::fs::read_to_string(out.join(dir).join("sweep.csv")).unwrap();
+        assert_eq!(sweep.lines().count(), if dir == "benchmark" { 2 } else { 5 }, "{dir}/sweep.csv:\n{sweep}");
+    }
+    for name in [["fig_4_2_energy_vs_time.svg"], ["savings.md"]] {
+        assert!(out.join(name[0]).exists(), "{} missing", name[0]);
+    }
+    let f = |name: &str| -> Vec<f64> { df.column(name).unwrap().cast(&DataType::Float64).unwrap().f64().unwrap().iter().map(|v| v.unwrap_or(f64::NAN)).collect() };
+    let s = |name: &str| -> Vec<String> { df.column(name).unwrap().cast(&DataType::String).unwrap().str().unwrap().iter().map(|v| v.unwrap_or("").to_string()).collect() };
+    let (net, time, sav, status, open, regen, bench) = (f("energy_net_j"), f("trip_time_s"), f("savings_pct"), s("status"), s("open_sections"), s("regen"), s("benchmark"));
+    let ib = bench.iter().position(|b| b == "true").unwrap();
+    let row = |r: &str| (0..df.height()).find(|&i| bench[i] == "false" && regen[i] == r).unwrap();
+    let (no, yes) = (row("false"), row("true"));
+    for i in 0..df.height() {
+        assert!((time[i] - time[ib]).abs() <= 1e-6 * time[ib], "row {i}: trip time {} against the benchmark's {}", time[i], time[ib]);
+        // a row is solved exactly where it lists no open section
+        assert_eq!(status[i] == "solved", open[i].is_empty(), "row {i}: status {} open sections `{}`", status[i], open[i]);
+    }
+    assert!(sav[no] > 0.0 && net[yes] < net[no], "savings {} %, net with regeneration {} against {} MJ", sav[no], net[yes] / 1e6, net[no] / 1e6);
+    assert_eq!(code, if status.iter().all(|x| x == "solved") { 0 } else { 3 }, "exit code");
+    let mut csv = String::from("dv_kmh,nsigma,regen,benchmark,status,open_sections,energy_in_kj,energy_regen_kj,energy_net_kj,trip_time_s,savings_pct\n");
+    let (dv, ns, ein, ereg) = (f("dv_kmh"), f("nsigma"), f("energy_in_j"), f("energy_regen_j"));
+    for i in 0..df.height() {
+        csv.push_str(&format!(
+            "{},{},{},{},{},{},{:.0},{:.0},{:.0},{:.1},{:.2}\n",
+            dv[i], ns[i], regen[i], bench[i], status[i], open[i], ein[i] / 1e3, ereg[i] / 1e3, net[i] / 1e3, time[i], sav[i]
+        ));
+    }
+    crate::util::golden("pmp-short", "savings.csv", &csv);
+}
