@@ -2642,6 +2642,22 @@ pub(crate) mod urban {
         solved_at_most_dp((1.0, 0.5), 13, 110.0, false);
     }
 
+    /// Section 25 of the (4 km/h, 0.5) corridor at β of 40 km/h, without regeneration: K_l is a
+    /// plateau at 81 km/h over two climbs (up to 4.3 % and 5 %) that full power cannot hold it
+    /// on. Twice the corridor is left above K_l before a climb and entered again on full power
+    /// where the grade eases: a coast that switches to full power at ψ = 1 (24 822 m), and
+    /// partial power on K_l up to where full power leaves it (27 282 m). The arcs integrated
+    /// back from those entry points never meet the builder's trajectory, which switched to full
+    /// power too early (24 816 m, ψ = 0.967, arriving 54 kJ above K_l and coasting the last
+    /// metres onto it) or left K_l too early (106 kJ above it): the corner links now continue
+    /// the trajectory's own arc past its switch until it meets the arc from the corner, and
+    /// let the arc from the corner ride K_l backward until it meets the trajectory there. The
+    /// section was `approximate` 3 kJ above the DP; it is now `solved` at the DP's cost.
+    #[test]
+    fn full_power_into_the_lower_bound_at_the_top_of_a_climb_after_a_later_switch() {
+        solved_at_most_dp((4.0, 0.5), 25, 40.0, false);
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K

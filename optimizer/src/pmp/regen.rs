@@ -893,6 +893,9 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
                         solve(&mut seg, best.1);
                     }
                 }
+                if cfg!(test) && std::env::var("PMP_TRACE3").is_ok() {
+                    eprintln!("rebuild piece {}..{} left {:?} right {:?} switch {:?} psi {:.5} -> {:.5} free_pass {}", sec.s(u), sec.s(v), left, right, switch.map(|p| sec.s(p)), seg[0], seg[v - u], free_pass);
+                }
                 psi[u..v].copy_from_slice(&seg[..v - u]);
                 arrive[v] = seg[v - u];
                 done[j] = true;
@@ -1278,6 +1281,56 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
     if cfg!(test) && std::env::var("PMP_TRACE").is_ok() {
         eprintln!("corners: {} ({} tangent to K_l) at {:?}", corners.len(), corners.iter().filter(|&&(c, side)| side < 0.0 && tangent(c)).count(), corners.iter().filter(|&&(c, side)| side < 0.0 && tangent(c)).map(|&(c, _)| sec.s(c)).take(12).collect::<Vec<_>>());
     }
+    // t's own arc before a switch at sw (an arc of `arcs` other than `ub` that gives t on the
+    // interval before sw but not after), continued from sw until it meets the arc `back` from a
+    // corner c at kb (K at c − 1, c − 2, …; `back_cost` its cost from each to c): (sw, K after
+    // sw up to the corner, cost from sw to the corner), the cheapest over the switches of t
+    // inside the back arc's span (by its gain over t up to the corner)
+    let two_arc_head = |t: &[f64], pre: &[f64], c: usize, kb: f64, back: &[f64], back_cost: &[f64], ib: usize| -> Option<(usize, Vec<f64>, f64)> {
+        let first = c - back.len(); // earliest point of the back arc
+        let at = |p: usize| if p == c { kb } else { back[c - 1 - p] };
+        let cost_to_c = |p: usize| if p == c { 0.0 } else { back_cost[c - 1 - p] };
+        let arcs: Vec<&dyn Fn(f64) -> f64> = if sec.regen { vec![&full, &coast, &regen] } else { vec![&full, &coast] };
+        let same = |a: f64, b: f64| (a - b).abs() <= 1e-6 * b.abs().max(1.0) + 1.0;
+        let mut best: Option<(usize, Vec<f64>, f64, f64)> = None; // (sw, head, cost, gain to the corner)
+        for sw in first.max(1)..c {
+            for (ia, &ua) in arcs.iter().enumerate() {
+                if ia == ib {
+                    continue;
+                }
+                if !same(integrate(sec, sw - 1, t[sw - 1], false, ua), t[sw]) || same(integrate(sec, sw, t[sw], false, ua), t[sw + 1]) {
+                    continue;
+                }
+                let side = (t[sw] - at(sw)).signum();
+                if side == 0.0 {
+                    continue;
+                }
+                let (mut k, mut x, mut cu) = (t[sw], sw, 0.0);
+                let mut path: Vec<f64> = Vec::new();
+                while x < c {
+                    let kn = integrate(sec, x, k, false, ua);
+                    if (kn - at(x + 1)) * side <= 0.0 {
+                        // the switch onto the corner's arc inside interval x
+                        let cost = cu + cost(x, k, at(x + 1)) + cost_to_c(x + 1);
+                        let head: Vec<f64> = path.iter().copied().chain((x + 1..=c).map(at)).collect();
+                        let gain = pre[c] - pre[sw] - cost;
+                        if best.as_ref().is_none_or(|b| gain > b.3) {
+                            best = Some((sw, head, cost, gain));
+                        }
+                        break;
+                    }
+                    if kn > sec.path.k_hi[x + 1] || kn < link_floor(sec, x + 1) {
+                        break;
+                    }
+                    cu += cost(x, k, kn);
+                    path.push(kn);
+                    k = kn;
+                    x += 1;
+                }
+            }
+        }
+        best.map(|(sw, head, cost, _)| (sw, head, cost))
+    };
     // a link through a corner: an arc integrated backward from the corner until it crosses t
     // (the switch onto it lies inside the interval where it crosses, off the grid), then an arc
     // forward from the corner until it crosses t again — a touch placed exactly on the corner,
@@ -1292,22 +1345,32 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
             if gap < -1e-6 * kb.max(1.0) || gap > band.max(1.0) {
                 continue;
             }
-            for ub in &arcs {
+            // the arc `ub` backward from the corner until it crosses t: (the crossing's start
+            // point, K at c − 1, c − 2, … on the arc, its cost from each of those to c, its cost
+            // from the start); with `ride`, where it would fall below K_l it rides K_l backward
+            // instead (partial power holding K_l, 4.25) until it meets t there
+            let back_arc = |ub: &dyn Fn(f64) -> f64, ride: bool| {
                 let (mut k, mut w, mut cb) = (kb, c, 0.0);
-                let mut back: Vec<f64> = Vec::new(); // K at c − 1, c − 2, … on the arc
+                let mut back: Vec<f64> = Vec::new();
+                let mut back_cost: Vec<f64> = Vec::new();
                 // (the corner off t — a tangency point below a coast that passes over it — is on
                 // its own side of t already: an arc that crosses t within the first interval
                 // back switches inside it)
                 let d0 = kb - t[c];
                 let (mut start, mut above) = (None, if d0.abs() > 1e-9 * kb.abs().max(1.0) + 1e-6 { d0.signum() } else { 0.0 });
                 while w > 0 && sec.s(c) - sec.s(w - 1) <= MAX_LINK_M {
-                    let kp = integrate(sec, w - 1, k, true, ub);
+                    let mut kp = integrate(sec, w - 1, k, true, ub);
+                    let riding = ride && kp < link_floor(sec, w - 1);
+                    if riding {
+                        kp = sec.path.k_lo[w - 1];
+                    }
                     // the side of t the arc leaves it on (going backward), then where it crosses
                     let d = kp - t[w - 1];
                     if above == 0.0 && d.abs() > 1e-9 * kp.abs().max(1.0) + 1e-6 {
                         above = d.signum();
                     }
-                    if above != 0.0 && d * above <= 0.0 {
+                    let meets = riding && t[w - 1] <= kp * (1.0 + 1e-9) + 1e-6;
+                    if meets || (above != 0.0 && d * above <= 0.0) {
                         cb += cost(w - 1, t[w - 1], k);
                         start = Some(w - 1);
                         break;
@@ -1317,11 +1380,31 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                     }
                     cb += cost(w - 1, kp, k);
                     back.push(kp);
+                    back_cost.push(cb);
                     k = kp;
                     w -= 1;
                 }
-                let Some(we) = start else { continue };
-                let head: Vec<f64> = back.iter().rev().copied().chain([kb]).collect();
+                (start, back, back_cost, cb)
+            };
+            for (ib, ub) in arcs.iter().enumerate() {
+                let (start, back, back_cost, cb) = back_arc(*ub, false);
+                let (we, head, cb) = match start {
+                    Some(we) => (we, back.iter().rev().copied().chain([kb]).collect::<Vec<f64>>(), cb),
+                    // an arc back from the corner that never meets t runs beside t's arc after
+                    // a switch (full power from a coast that switched too early, arriving above
+                    // the corner): t's arc before that switch, continued past it until it meets
+                    // the arc from the corner, is the link (the switch inside that interval);
+                    // or it falls below K_l first, which t rides before it (full power on a
+                    // climb from a plateau of K_l that partial power holds for a while): the
+                    // link rides K_l up to where the arc leaves it
+                    None => match two_arc_head(t, pre, c, kb, &back, &back_cost, ib) {
+                        Some(x) => x,
+                        None => match back_arc(*ub, true) {
+                            (Some(we), back, _, cb) => (we, back.iter().rev().copied().chain([kb]).collect::<Vec<f64>>(), cb),
+                            _ => continue,
+                        },
+                    },
+                };
                 // (full power also held on the anchor path where it reaches it: a run-up that
                 // touches a corner of K_u at the foot of a climb and rejoins the partial-power
                 // arc at its top)
@@ -1332,6 +1415,9 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                         continue;
                     }
                     let gain = pre[end] - pre[we] - cb - cf;
+                    if cfg!(test) && std::env::var("PMP_TRACE3").is_ok() {
+                        eprintln!("corner link c {} side {} we {} end {} gain {:.1} closed {}", sec.s(c), side, sec.s(we), sec.s(end.min(n - 1)), gain, closed);
+                    }
                     if gain > 1.0 {
                         out.push((we, gain, head.iter().chain(&tail).copied().collect()));
                     }
