@@ -2658,6 +2658,30 @@ pub(crate) mod urban {
         solved_at_most_dp((4.0, 0.5), 25, 40.0, false);
     }
 
+    /// Section 0 of the (4 km/h, 1) corridor at β of 110 km/h, without regeneration: two coasts
+    /// leave K_u inside a grid interval (956.35 m and 1206.25 m, shot on ψ by `refine_exits`)
+    /// towards braking arcs of K_u. By its mean force `relabel` took each exit interval for
+    /// partial power, and the rebuild of ψ started the coast at the next grid point: 0.65–0.75 m
+    /// late at ψ' ≈ −0.01 per metre, ψ arrived 0.003 above 0 at the second meeting, and the
+    /// section stayed `approximate` (residual −0.51 from the builder's ψ). The intervals that hold
+    /// a shot exit or meeting now carry the shot's arc, and the section is `solved`.
+    #[test]
+    fn a_coast_shot_off_the_upper_bound_inside_an_interval_keeps_that_interval() {
+        solved_at_most_dp((4.0, 1.0), 0, 110.0, false);
+    }
+
+    /// Section 19 of the (2 km/h, 1) corridor at β of 69 km/h, without regeneration: after a
+    /// braking arc on K_u the bounds step up, full power reaches the new K_u at 13 130 m, and
+    /// the builder coasted off it at once (its exits lie on the run-up only), ψ 1.15 on the
+    /// coast. Holding K_u (partial power, K_s is above it) and coasting later is the extremal:
+    /// a link that holds the anchor path from where the trajectory leaves it downward and
+    /// coasts from any point of it back onto the trajectory. The section was `approximate`
+    /// 15 kJ (0.12 %) above the DP; it is now `solved`, 7.5 kJ below it.
+    #[test]
+    fn the_upper_bound_is_held_after_a_run_up_before_the_coast_leaves_it() {
+        solved_at_most_dp((2.0, 1.0), 19, 69.0, false);
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K

@@ -36,7 +36,12 @@
 //! or a point where a free arc touches a smooth K_l from above, slowing down onto it and
 //! speeding up after it, ψ jumping down there) until it crosses the trajectory (from the side
 //! of the trajectory the corner itself lies on), then forward from the corner (a touch
-//! exactly on the corner, the switch onto it inside an interval); an arc to the anchor K_s (or,
+//! exactly on the corner, the switch onto it inside an interval; where that arc never meets
+//! the trajectory, the trajectory's own arc before a switch continued until it meets the arc
+//! from the corner, or the arc from the corner riding K_l backward where it would fall below
+//! it); the anchor path held from where the trajectory leaves it downward, then a coast from
+//! any point of it back onto the trajectory (a coast off K_u later than the one a run-up's
+//! exits allow); an arc to the anchor K_s (or,
 //! with regeneration, to the singular arc K_sr of 4.29b) held there until the trajectory
 //! returns to it; and, with regeneration, every arc kept at or below B and following it from
 //! where it meets it. The same linking runs without regeneration on every section the builder
@@ -49,7 +54,8 @@
 //! so the switch is placed inside it. A stretch within the touch tolerance (2·10⁻³ of K) of a
 //! bound whose closest point is a switch is a touch only if K reaches the bound there or inside
 //! an interval next to it. Where the rebuild still does not close, a coast's exit into a
-//! braking arc of a bound is shot off the grid on ψ ([`refine_exits`]; full regeneration into
+//! braking arc of a bound is shot off the grid on ψ ([`refine_exits`]; the intervals holding
+//! the shot exit and meeting keep the shot's arc whatever their mean force; full regeneration into
 //! the last metres before a stop meets the stretch of K_u that still needs friction, ψ = 0,
 //! before the regenerative limit P/v catches up). Links are taken best
 //! first; where that leaves a section open, [`improve`] runs again from the builder's
@@ -264,6 +270,18 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
             }
         }
     };
+    // the intervals that hold a shot exit or meeting inside them carry the shot's bang arc
+    // (the rebuild then splits them at the exit, [`leave`], or the meeting, [`meet`]): by its
+    // mean force, `relabel` takes an exit 0.18 m into a metre for partial power, and the
+    // rebuild started the coast's ψ at the next grid point, 0.008 off at its meeting
+    let mut arcs: Vec<(usize, Regime)> = Vec::new();
+    let hold_arcs = |t: &mut Built, arcs: &[(usize, Regime)]| {
+        for &(w, r) in arcs {
+            if psi_label(sec, t.regime[w]).is_some() {
+                t.regime[w] = r;
+            }
+        }
+    };
     let mut a = 1;
     while a + 2 < n {
         let r = cur.regime[a];
@@ -385,8 +403,21 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
         if side_e > 0.0 && upper_label(wm) == Some(0.0) && lo_b == 0.0 {
             friction.extend((wm + 1..e).filter(|&w| upper_label(w) == Some(0.0) && bound_side(sec, trial.k[w], w) > 0.0 && bound_side(sec, trial.k[w + 1], w + 1) > 0.0));
         }
+        if x.fract() > 0.0 {
+            arcs.push((first, r));
+        }
+        if meet.fract() > 0.0 && wm > first {
+            arcs.push((wm, r));
+        }
         relabel(sec, &mut trial, 0, n - 1);
         hold_friction(&mut trial, &friction);
+        hold_arcs(&mut trial, &arcs);
+        if cfg!(test) && std::env::var("PMP_TRACE3").is_ok() {
+            eprintln!("refine_exits: shot exit {:.4} m meet {:.4} m", sec.s(first) + (x - first as f64) * (sec.s(first + 1) - sec.s(first)), sec.s(meet.floor() as usize) + meet.fract());
+            for w in first.saturating_sub(2)..(first + 3).min(n - 1) {
+                eprintln!("   s {} k {:.1} hi {:.1} {:?} {:?}", sec.s(w), trial.k[w], sec.path.k_hi[w], trial.regime[w], inside(sec, &trial.k, &trial.regime, w));
+            }
+        }
         cur = trial;
         changed = true;
     }
@@ -397,6 +428,7 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
     out.psi = vec![f64::NAN; n];
     relabel(sec, &mut out, 0, n - 1);
     hold_friction(&mut out, &friction);
+    hold_arcs(&mut out, &arcs);
     let rec = reconstruct_psi(sec, &mut out, 0, n - 1);
     let closes = rec.is_none();
     let feasible = (0..n).all(|w| feasibility_gap(sec, &out.k, w) == 0.0);
@@ -514,7 +546,7 @@ fn bisect(below: impl Fn(f64) -> bool) -> f64 {
 }
 
 /// What happens inside a grid interval, for the step of (4.22) over it.
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Debug)]
 enum Inside {
     /// One regime all along.
     Whole,
@@ -1226,6 +1258,39 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                     let (tail, end, cc, closed) = follow(t, we, wc, kc, 1.0, &coast, None);
                     if closed {
                         offer(pre[end] - pre[we] - c - cc, path[..wc - we].iter().chain(&tail).copied().collect());
+                    }
+                }
+            }
+        }
+        // the anchor path held from where t leaves it downward, then a coast from any point of
+        // it back onto t (on a stride, refined around the best): t that coasts off K_u the
+        // moment a run-up reaches it, where holding K_u longer and coasting later is the
+        // extremal (the builder's exits lie on the run-up only)
+        let on_path = |w: usize| (t[w] - p[w]).abs() <= 1e-6 * p[w].max(1.0);
+        {
+            if we + 2 < n && on_path(we) && sec.path.class[we] == PathClass::PartialPower && t[we + 1] < p[we + 1] * (1.0 - 1e-6) {
+                let (mut c, mut w) = (0.0, we);
+                let mut heads: Vec<f64> = Vec::new(); // cost of the hold up to each point after we
+                while w + 2 < n && within(w + 1) && sec.path.class[w] == PathClass::PartialPower && t[w + 1] < p[w + 1] {
+                    c += cost(w, p[w], p[w + 1]);
+                    heads.push(c);
+                    w += 1;
+                }
+                let tail_from = |wc: usize| {
+                    let (tail, end, cc, closed) = follow(t, we, wc, p[wc], 1.0, &coast, None);
+                    closed.then(|| (pre[end] - pre[we] - heads[wc - we - 1] - cc, tail))
+                };
+                let mut tries: Vec<(usize, f64)> = Vec::new();
+                for wc in (we + 1..we + 1 + heads.len()).filter(|wc| wc % RUNUP_STRIDE == 0) {
+                    if let Some((g, _)) = tail_from(wc) {
+                        tries.push((wc, g));
+                    }
+                }
+                if let Some(&(w0, _)) = tries.iter().max_by(|a, b| a.1.total_cmp(&b.1)) {
+                    for wc in w0.saturating_sub(RUNUP_STRIDE - 1).max(we + 1)..(w0 + RUNUP_STRIDE).min(we + 1 + heads.len()) {
+                        if let Some((g, tail)) = tail_from(wc) {
+                            offer(g, p[we + 1..=wc].iter().copied().chain(tail).collect());
+                        }
                     }
                 }
             }
