@@ -2682,6 +2682,19 @@ pub(crate) mod urban {
         solved_at_most_dp((2.0, 1.0), 19, 69.0, false);
     }
 
+    /// Section 25 of the broad (2 km/h, 2) corridor at β of 94 km/h, without regeneration: a
+    /// launch whose full power meets K_u (87 km/h, below K_s) inside an interval at 23 780 m,
+    /// where the builder coasted off it at once; the extremal holds K_u to about 24 000 m and
+    /// coasts from there, above the builder's coast for 2.9 km until both brake on K_u at
+    /// 26 900 m. The hold-then-coast link now starts below the anchor path where full power
+    /// reaches it within the interval, and its coast may run 5 km. The section was
+    /// `approximate` (a feasibility gap on the grid: residual −1) 190 kJ (0.4 %) above the DP and
+    /// 1.8 % slower; it is now `solved`, 6 kJ below it.
+    #[test]
+    fn a_run_up_that_meets_the_upper_bound_inside_an_interval_holds_it_before_a_long_coast() {
+        solved_at_most_dp((2.0, 2.0), 25, 94.0, false);
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K

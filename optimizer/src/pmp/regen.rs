@@ -39,9 +39,10 @@
 //! exactly on the corner, the switch onto it inside an interval; where that arc never meets
 //! the trajectory, the trajectory's own arc before a switch continued until it meets the arc
 //! from the corner, or the arc from the corner riding K_l backward where it would fall below
-//! it); the anchor path held from where the trajectory leaves it downward, then a coast from
-//! any point of it back onto the trajectory (a coast off K_u later than the one a run-up's
-//! exits allow); an arc to the anchor K_s (or,
+//! it); the anchor path held from where the trajectory leaves it downward (or from below it,
+//! where full power reaches it within the interval), then a coast from any point of it back
+//! onto the trajectory, up to [`HOLD_COAST_M`] long (a coast off K_u later than the one a
+//! run-up's exits allow); an arc to the anchor K_s (or,
 //! with regeneration, to the singular arc K_sr of 4.29b) held there until the trajectory
 //! returns to it; and, with regeneration, every arc kept at or below B and following it from
 //! where it meets it. The same linking runs without regeneration on every section the builder
@@ -1094,6 +1095,9 @@ const CORNER_BEND: f64 = 0.3;
 /// Corner links are tried where the trajectory passes within this fraction of the bound's K.
 const CORNER_BAND: f64 = 0.05;
 
+/// Longest coast after a held anchor path tried, m (see `local_links`).
+const HOLD_COAST_M: f64 = 5000.0;
+
 /// Longest link tried, m (a braking approach or a run-up; longer arcs that leave the trajectory
 /// rejoin it only where the bounds force them to).
 const MAX_LINK_M: f64 = 800.0;
@@ -1118,10 +1122,11 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
     // `side` if given), leaves the corridor or runs out of the window of `we`: (samples after
     // w0 up to the rejoin point exclusive, the rejoin point, the arc's cost to it, closed)
     // (`hold`: the arc holds that level once it reaches it, partial power or coasting held)
-    let follow = |t: &[f64], we: usize, w0: usize, k0: f64, mut side: f64, u: &dyn Fn(f64) -> f64, hold: Option<Hold>| -> (Vec<f64>, usize, f64, bool) {
+    // (`reach`: the window's length, m)
+    let follow_within = |t: &[f64], we: usize, w0: usize, k0: f64, mut side: f64, u: &dyn Fn(f64) -> f64, hold: Option<Hold>, reach: f64| -> (Vec<f64>, usize, f64, bool) {
         let (mut k, mut c, mut w) = (k0, 0.0, w0);
         let mut path = Vec::new();
-        while w + 1 < n && sec.s(w + 1) - sec.s(we) <= MAX_LINK_M {
+        while w + 1 < n && sec.s(w + 1) - sec.s(we) <= reach {
             let mut kn = integrate(sec, w, k, false, u);
             match hold {
                 Some(Hold::Level(l)) => kn = if k0 <= l { kn.min(l) } else { kn.max(l) },
@@ -1154,6 +1159,7 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         }
         (path, w, c, false)
     };
+    let follow = |t: &[f64], we: usize, w0: usize, k0: f64, side: f64, u: &dyn Fn(f64) -> f64, hold: Option<Hold>| follow_within(t, we, w0, k0, side, u, hold, MAX_LINK_M);
     let best_link = |t: &[f64], pre: &[f64], we: usize| -> Vec<(f64, Vec<f64>)> {
         let mut best: Vec<(f64, Vec<f64>)> = Vec::new();
         let mut offer = |gain: f64, path: Vec<f64>| keep_link(&mut best, gain, path, wide);
@@ -1266,21 +1272,29 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         // it back onto t (on a stride, refined around the best): t that coasts off K_u the
         // moment a run-up reaches it, where holding K_u longer and coasting later is the
         // extremal (the builder's exits lie on the run-up only)
+        // (or from below it, where full power from t reaches it within the interval: a run-up
+        // that meets K_u inside an interval and coasts off it there)
         let on_path = |w: usize| (t[w] - p[w]).abs() <= 1e-6 * p[w].max(1.0);
+        let reaches = |w: usize| w + 1 < n && t[w] < p[w] && integrate(sec, w, t[w], false, full) >= p[w + 1];
         {
-            if we + 2 < n && on_path(we) && sec.path.class[we] == PathClass::PartialPower && t[we + 1] < p[we + 1] * (1.0 - 1e-6) {
+            if we + 2 < n && (on_path(we) || reaches(we)) && sec.path.class[we] == PathClass::PartialPower && t[we + 1] < p[we + 1] * (1.0 - 1e-6) {
                 let (mut c, mut w) = (0.0, we);
                 let mut heads: Vec<f64> = Vec::new(); // cost of the hold up to each point after we
                 while w + 2 < n && within(w + 1) && sec.path.class[w] == PathClass::PartialPower && t[w + 1] < p[w + 1] {
-                    c += cost(w, p[w], p[w + 1]);
+                    c += cost(w, if w == we { t[we] } else { p[w] }, p[w + 1]);
                     heads.push(c);
                     w += 1;
                 }
+                // (the coast may run beside t for kilometres before it meets it on a bound: a
+                // broad corridor, whose plateau held longer keeps the coast above t's)
                 let tail_from = |wc: usize| {
-                    let (tail, end, cc, closed) = follow(t, we, wc, p[wc], 1.0, &coast, None);
+                    let (tail, end, cc, closed) = follow_within(t, we, wc, p[wc], 1.0, &coast, None, HOLD_COAST_M);
                     closed.then(|| (pre[end] - pre[we] - heads[wc - we - 1] - cc, tail))
                 };
                 let mut tries: Vec<(usize, f64)> = Vec::new();
+                if cfg!(test) && std::env::var("PMP_TRACE3").is_ok() {
+                    eprintln!("hold link from {} over {} points", sec.s(we), heads.len());
+                }
                 for wc in (we + 1..we + 1 + heads.len()).filter(|wc| wc % RUNUP_STRIDE == 0) {
                     if let Some((g, _)) = tail_from(wc) {
                         tries.push((wc, g));
