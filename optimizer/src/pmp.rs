@@ -2695,6 +2695,19 @@ pub(crate) mod urban {
         solved_at_most_dp((2.0, 2.0), 25, 94.0, false);
     }
 
+    /// Section 22 of the (2 km/h, 0.5) corridor at β of 36 km/h, without regeneration: up a
+    /// 5–6 % climb into the stop, full power rides 0.5–4 kJ above the K_l plateau (partial
+    /// power cannot hold it there) and coasts off its corner at 17 043 m where K_l falls, to
+    /// meet K_u's braking curve at 17 106 m with ψ = 0. The stretch within the touch tolerance
+    /// of K_l began at the run's first point and was taken as the run's end, so the corner was
+    /// no touch and the coast had to start at ψ = 1 (ψ rises on that coast: residual −1.01).
+    /// A switch further into such a stretch where K reaches the bound is now a touch (ψ may
+    /// jump down there, 4.32). The section is `solved` at the DP's cost.
+    #[test]
+    fn full_power_just_above_the_lower_bound_coasts_off_its_corner_with_a_jump() {
+        solved_at_most_dp((2.0, 0.5), 22, 36.0, false);
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K

@@ -842,7 +842,11 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
                 }
                 q += 1;
             }
-            if p > a && q <= e && (reaches(best, side) || b.regime[best] == b.regime[best - 1]) {
+            // (a stretch joined to the run's start still holds a touch where K reaches the
+            // bound at a switch further in: full power that rides just above a plateau of K_l
+            // up a climb and coasts off its corner where K_l falls, ψ jumping down there)
+            let inner = p == a && best > a && b.regime[best] != b.regime[best - 1] && reaches(best, side);
+            if ((p > a && (reaches(best, side) || b.regime[best] == b.regime[best - 1])) || inner) && q <= e {
                 cuts.push((best, side));
             }
             p = q;
