@@ -2658,6 +2658,17 @@ pub(crate) mod urban {
         solved_at_most_dp((4.0, 0.5), 25, 40.0, false);
     }
 
+    /// The same climb on the (1 km/h, 0.5) corridor at β of 36 km/h: there the builder's coast
+    /// of the last metres lets the arc back from the corner (24 970 m) cross the trajectory at
+    /// once, and after that link the arc runs beside the trajectory's full power but leaves the
+    /// corridor (below K_l) two points after the trajectory's too early switch (24 768 m). The
+    /// trajectory's switches are now tried from up to 32 points before the back arc's earliest
+    /// point. `approximate` (ψ 0.046 off, 2.5 kJ above the DP) before; `solved` now.
+    #[test]
+    fn a_later_switch_before_the_arc_back_from_the_corner_leaves_the_corridor() {
+        solved_at_most_dp((1.0, 0.5), 25, 36.0, false);
+    }
+
     /// Section 0 of the (4 km/h, 1) corridor at β of 110 km/h, without regeneration: two coasts
     /// leave K_u inside a grid interval (956.35 m and 1206.25 m, shot on ψ by `refine_exits`)
     /// towards braking arcs of K_u. By its mean force `relabel` took each exit interval for

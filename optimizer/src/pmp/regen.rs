@@ -1099,6 +1099,10 @@ const CORNER_BEND: f64 = 0.3;
 /// Corner links are tried where the trajectory passes within this fraction of the bound's K.
 const CORNER_BAND: f64 = 0.05;
 
+/// How many points before the earliest point of a corner's back arc a switch of t is tried
+/// from (see `local_links`).
+const TWO_ARC_LEAD: usize = 32;
+
 /// Longest coast after a held anchor path tried, m (see `local_links`).
 const HOLD_COAST_M: f64 = 5000.0;
 
@@ -1376,7 +1380,9 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         let arcs: Vec<&dyn Fn(f64) -> f64> = if sec.regen { vec![&full, &coast, &regen] } else { vec![&full, &coast] };
         let same = |a: f64, b: f64| (a - b).abs() <= 1e-6 * b.abs().max(1.0) + 1.0;
         let mut best: Option<(usize, Vec<f64>, f64, f64)> = None; // (sw, head, cost, gain to the corner)
-        for sw in first.max(1)..c {
+        // (the switch may lie a little before the back arc's earliest point, where that arc
+        // leaves the corridor: t's arc continued from it meets the back arc inside its span)
+        for sw in first.saturating_sub(TWO_ARC_LEAD).max(1)..c {
             for (ia, &ua) in arcs.iter().enumerate() {
                 if ia == ib {
                     continue;
@@ -1384,7 +1390,7 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                 if !same(integrate(sec, sw - 1, t[sw - 1], false, ua), t[sw]) || same(integrate(sec, sw, t[sw], false, ua), t[sw + 1]) {
                     continue;
                 }
-                let side = (t[sw] - at(sw)).signum();
+                let mut side = if sw >= first { (t[sw] - at(sw)).signum() } else { f64::NAN };
                 if side == 0.0 {
                     continue;
                 }
@@ -1392,7 +1398,14 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                 let mut path: Vec<f64> = Vec::new();
                 while x < c {
                     let kn = integrate(sec, x, k, false, ua);
-                    if (kn - at(x + 1)) * side <= 0.0 {
+                    if x + 1 >= first && side.is_nan() {
+                        // the side at the back arc's earliest point (a crossing before it is
+                        // no meeting)
+                        side = (kn - at(x + 1)).signum();
+                        if side == 0.0 {
+                            break;
+                        }
+                    } else if x + 1 >= first && (kn - at(x + 1)) * side <= 0.0 {
                         // the switch onto the corner's arc inside interval x
                         let cost = cu + cost(x, k, at(x + 1)) + cost_to_c(x + 1);
                         let head: Vec<f64> = path.iter().copied().chain((x + 1..=c).map(at)).collect();
