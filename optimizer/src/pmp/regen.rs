@@ -1284,35 +1284,33 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         // that meets K_u inside an interval and coasts off it there)
         let on_path = |w: usize| (t[w] - p[w]).abs() <= 1e-6 * p[w].max(1.0);
         let reaches = |w: usize| w + 1 < n && t[w] < p[w] && integrate(sec, w, t[w], false, full) >= p[w + 1];
-        {
-            if we + 2 < n && (on_path(we) || reaches(we)) && sec.path.class[we] == PathClass::PartialPower && t[we + 1] < p[we + 1] * (1.0 - 1e-6) {
-                let (mut c, mut w) = (0.0, we);
-                let mut heads: Vec<f64> = Vec::new(); // cost of the hold up to each point after we
-                while w + 2 < n && within(w + 1) && sec.path.class[w] == PathClass::PartialPower && t[w + 1] < p[w + 1] {
-                    c += cost(w, if w == we { t[we] } else { p[w] }, p[w + 1]);
-                    heads.push(c);
-                    w += 1;
+        if we + 2 < n && (on_path(we) || reaches(we)) && sec.path.class[we] == PathClass::PartialPower && t[we + 1] < p[we + 1] * (1.0 - 1e-6) {
+            let (mut c, mut w) = (0.0, we);
+            let mut heads: Vec<f64> = Vec::new(); // cost of the hold up to each point after we
+            while w + 2 < n && within(w + 1) && sec.path.class[w] == PathClass::PartialPower && t[w + 1] < p[w + 1] {
+                c += cost(w, if w == we { t[we] } else { p[w] }, p[w + 1]);
+                heads.push(c);
+                w += 1;
+            }
+            // (the coast may run beside t for kilometres before it meets it on a bound: a
+            // broad corridor, whose plateau held longer keeps the coast above t's)
+            let tail_from = |wc: usize| {
+                let (tail, end, cc, closed) = follow_within(t, we, wc, p[wc], 1.0, &coast, None, HOLD_COAST_M);
+                closed.then(|| (pre[end] - pre[we] - heads[wc - we - 1] - cc, tail))
+            };
+            let mut tries: Vec<(usize, f64)> = Vec::new();
+            if cfg!(test) && std::env::var("PMP_TRACE3").is_ok() {
+                eprintln!("hold link from {} over {} points", sec.s(we), heads.len());
+            }
+            for wc in (we + 1..we + 1 + heads.len()).filter(|wc| wc % RUNUP_STRIDE == 0) {
+                if let Some((g, _)) = tail_from(wc) {
+                    tries.push((wc, g));
                 }
-                // (the coast may run beside t for kilometres before it meets it on a bound: a
-                // broad corridor, whose plateau held longer keeps the coast above t's)
-                let tail_from = |wc: usize| {
-                    let (tail, end, cc, closed) = follow_within(t, we, wc, p[wc], 1.0, &coast, None, HOLD_COAST_M);
-                    closed.then(|| (pre[end] - pre[we] - heads[wc - we - 1] - cc, tail))
-                };
-                let mut tries: Vec<(usize, f64)> = Vec::new();
-                if cfg!(test) && std::env::var("PMP_TRACE3").is_ok() {
-                    eprintln!("hold link from {} over {} points", sec.s(we), heads.len());
-                }
-                for wc in (we + 1..we + 1 + heads.len()).filter(|wc| wc % RUNUP_STRIDE == 0) {
-                    if let Some((g, _)) = tail_from(wc) {
-                        tries.push((wc, g));
-                    }
-                }
-                if let Some(&(w0, _)) = tries.iter().max_by(|a, b| a.1.total_cmp(&b.1)) {
-                    for wc in w0.saturating_sub(RUNUP_STRIDE - 1).max(we + 1)..(w0 + RUNUP_STRIDE).min(we + 1 + heads.len()) {
-                        if let Some((g, tail)) = tail_from(wc) {
-                            offer(g, p[we + 1..=wc].iter().copied().chain(tail).collect());
-                        }
+            }
+            if let Some(&(w0, _)) = tries.iter().max_by(|a, b| a.1.total_cmp(&b.1)) {
+                for wc in w0.saturating_sub(RUNUP_STRIDE - 1).max(we + 1)..(w0 + RUNUP_STRIDE).min(we + 1 + heads.len()) {
+                    if let Some((g, tail)) = tail_from(wc) {
+                        offer(g, p[we + 1..=wc].iter().copied().chain(tail).collect());
                     }
                 }
             }
@@ -1330,12 +1328,13 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
     // speeds up again after it (a valley of the grade under K_l: full regeneration down a hill
     // whose lower part the regenerative limit cannot hold), a tangency the links from grid
     // points reach only to within one interval's change of K; ψ may jump down there (4.32)
-    let touch_arcs: Vec<&dyn Fn(f64) -> f64> = if sec.regen { vec![&full, &coast, &regen] } else { vec![&full, &coast] };
+    // the free arcs a corner link or a touch of K_l is made of
+    let free_arcs: Vec<&dyn Fn(f64) -> f64> = if sec.regen { vec![&full, &coast, &regen] } else { vec![&full, &coast] };
     let tangent = |c: usize| {
         let kl = &sec.path.k_lo;
         let eps = |x: f64| 1e-9 * x.max(1.0);
         kl[c] > 0.0
-            && touch_arcs.iter().any(|u| {
+            && free_arcs.iter().any(|u| {
                 let before = integrate(sec, c - 1, kl[c], true, u);
                 let after = integrate(sec, c, kl[c], false, u);
                 before > kl[c - 1] + eps(kl[c - 1]) && after > kl[c + 1] + eps(kl[c + 1]) && before <= sec.path.k_hi[c - 1] && after <= sec.path.k_hi[c + 1]
@@ -1377,13 +1376,12 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         let first = c - back.len(); // earliest point of the back arc
         let at = |p: usize| if p == c { kb } else { back[c - 1 - p] };
         let cost_to_c = |p: usize| if p == c { 0.0 } else { back_cost[c - 1 - p] };
-        let arcs: Vec<&dyn Fn(f64) -> f64> = if sec.regen { vec![&full, &coast, &regen] } else { vec![&full, &coast] };
         let same = |a: f64, b: f64| (a - b).abs() <= 1e-6 * b.abs().max(1.0) + 1.0;
         let mut best: Option<(usize, Vec<f64>, f64, f64)> = None; // (sw, head, cost, gain to the corner)
         // (the switch may lie a little before the back arc's earliest point, where that arc
         // leaves the corridor: t's arc continued from it meets the back arc inside its span)
         for sw in first.saturating_sub(TWO_ARC_LEAD).max(1)..c {
-            for (ia, &ua) in arcs.iter().enumerate() {
+            for (ia, &ua) in free_arcs.iter().enumerate() {
                 if ia == ib {
                     continue;
                 }
@@ -1432,7 +1430,7 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
     // forward from the corner until it crosses t again — a touch placed exactly on the corner,
     // which links from grid points reach only to within one interval's change of K
     let corner_links = |t: &[f64], pre: &[f64]| -> Vec<(usize, f64, Vec<f64>)> {
-        let arcs: Vec<&dyn Fn(f64) -> f64> = if sec.regen { vec![&full, &coast, &regen] } else { vec![&full, &coast] };
+        let arcs = &free_arcs;
         let mut out = Vec::new();
         for &(c, side) in &corners {
             let kb = if side < 0.0 { sec.path.k_lo[c] } else { sec.path.k_hi[c] };
@@ -1482,10 +1480,12 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                 }
                 (start, back, back_cost, cb)
             };
+            // K after the start up to the corner, from a back arc
+            let head_of = |back: &[f64]| back.iter().rev().copied().chain([kb]).collect::<Vec<f64>>();
             for (ib, ub) in arcs.iter().enumerate() {
                 let (start, back, back_cost, cb) = back_arc(*ub, false);
                 let (we, head, cb) = match start {
-                    Some(we) => (we, back.iter().rev().copied().chain([kb]).collect::<Vec<f64>>(), cb),
+                    Some(we) => (we, head_of(&back), cb),
                     // an arc back from the corner that never meets t runs beside t's arc after
                     // a switch (full power from a coast that switched too early, arriving above
                     // the corner): t's arc before that switch, continued past it until it meets
@@ -1496,7 +1496,7 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                     None => match two_arc_head(t, pre, c, kb, &back, &back_cost, ib) {
                         Some(x) => x,
                         None => match back_arc(*ub, true) {
-                            (Some(we), back, _, cb) => (we, back.iter().rev().copied().chain([kb]).collect::<Vec<f64>>(), cb),
+                            (Some(we), back, _, cb) => (we, head_of(&back), cb),
                             _ => continue,
                         },
                     },

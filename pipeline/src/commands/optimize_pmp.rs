@@ -285,7 +285,6 @@ pub fn study(bench: &Corridor, corridors: &[(f64, f64, Corridor)], force: &Force
 
 /// The savings table.
 pub fn savings_frame(rows: &[StudyRow], force: &ForceModel) -> anyhow::Result<DataFrame> {
-    let rho_a_cd = force.beta_for_speed(1.0);
     let e_b = rows.iter().find(|r| r.benchmark).map(|r| r.at_bench.energy_net_j).context("no benchmark row")?;
     let col = |f: &dyn Fn(&StudyRow) -> f64| -> Vec<f64> { rows.iter().map(f).collect() };
     let df = df!(
@@ -298,7 +297,7 @@ pub fn savings_frame(rows: &[StudyRow], force: &ForceModel) -> anyhow::Result<Da
         "energy_net_j" => col(&|r| r.at_bench.energy_net_j),
         "trip_time_s" => col(&|r| r.at_bench.trip_time_s),
         "beta" => col(&|r| r.at_bench.beta),
-        "v_s_kmh" => col(&|r| 3.6 * (r.at_bench.beta / rho_a_cd).cbrt()),
+        "v_s_kmh" => col(&|r| v_s_kmh(r.at_bench.beta, force)),
         "savings_pct" => col(&|r| 100.0 * (e_b - r.at_bench.energy_net_j) / e_b),
         "loss_air_pct" => col(&|r| 100.0 * r.at_bench.loss_air_j / e_b),
         "loss_roll_pct" => col(&|r| 100.0 * r.at_bench.loss_roll_j / e_b),
@@ -343,13 +342,17 @@ pub fn sections_csv(sol: &PmpSolution) -> String {
     s
 }
 
+/// The stabilisation speed of β (4.14: β = ρA_f c_d v_s³), km/h.
+fn v_s_kmh(beta: f64, force: &ForceModel) -> f64 {
+    3.6 * (beta / force.beta_for_speed(1.0)).cbrt()
+}
+
 /// `sweep.csv`: every run of a corridor's β sweep (the points of figure 4.2), with its status
 /// and its open sections (`;`-separated section indices).
 pub fn sweep_csv(sweep: &[SweepPoint], force: &ForceModel) -> String {
-    let rho_a_cd = force.beta_for_speed(1.0);
     let mut s = String::from("beta,v_s_kmh,trip_time_s,energy_in_j,energy_regen_j,energy_net_j,status,open_sections\n");
     for p in sweep {
-        let vs = if p.beta.is_finite() { format!("{:.3}", 3.6 * (p.beta / rho_a_cd).cbrt()) } else { String::new() };
+        let vs = if p.beta.is_finite() { format!("{:.3}", v_s_kmh(p.beta, force)) } else { String::new() };
         let beta = if p.beta.is_finite() { format!("{:.6}", p.beta) } else { String::new() };
         s.push_str(&format!("{beta},{vs},{:.3},{:.1},{:.1},{:.1},{},{}\n", p.trip_time_s, p.energy_in_j, p.energy_regen_j, p.energy_net_j, p.status, join_sections(&p.open_sections)));
     }
@@ -367,7 +370,6 @@ fn solved_sections(sol: &PmpSolution) -> u32 {
 
 /// The Markdown report.
 pub fn savings_markdown(rows: &[StudyRow], force: &ForceModel, cycle_name: &str) -> String {
-    let rho_a_cd = force.beta_for_speed(1.0);
     let e_b = rows.iter().find(|r| r.benchmark).map(|r| r.at_bench.energy_net_j).unwrap_or(f64::NAN);
     let t_b = rows.iter().find(|r| r.benchmark).map(|r| r.at_bench.trip_time_s).unwrap_or(f64::NAN);
     let mut s = format!(
@@ -380,7 +382,7 @@ Losses are normalised by the benchmark's net energy (figs. 4.3, 4.4). Thesis (Tr
     );
     for r in rows {
         let p = &r.at_bench;
-        let vs = if p.beta.is_finite() { format!("{:.1}", 3.6 * (p.beta / rho_a_cd).cbrt()) } else { "v_ref".into() };
+        let vs = if p.beta.is_finite() { format!("{:.1}", v_s_kmh(p.beta, force)) } else { "v_ref".into() };
         s.push_str(&format!(
             "| {}{} | {} | {} | {:.1} | {:.2} | {:.3} | {:.1} | {} | {:.2} | {:.1} | {:.1} | {:.1} | {} | {}/{} | {} | {:.2} |\n",
             r.dv_kmh,

@@ -145,8 +145,8 @@ fn pmp_study_short_urban_delivery() {
         let sweep = std::fs::read_to_string(out.join(dir).join("sweep.csv")).unwrap();
         assert_eq!(sweep.lines().count(), if dir == "benchmark" { 2 } else { 5 }, "{dir}/sweep.csv:\n{sweep}");
     }
-    for name in [["fig_4_2_energy_vs_time.svg"], ["savings.md"]] {
-        assert!(out.join(name[0]).exists(), "{} missing", name[0]);
+    for name in ["fig_4_2_energy_vs_time.svg", "savings.md"] {
+        assert!(out.join(name).exists(), "{name} missing");
     }
     let f = |name: &str| -> Vec<f64> { df.column(name).unwrap().cast(&DataType::Float64).unwrap().f64().unwrap().iter().map(|v| v.unwrap_or(f64::NAN)).collect() };
     let s = |name: &str| -> Vec<String> { df.column(name).unwrap().cast(&DataType::String).unwrap().str().unwrap().iter().map(|v| v.unwrap_or("").to_string()).collect() };
