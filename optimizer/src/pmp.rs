@@ -27,7 +27,11 @@
 //! lower bound (K_s ≤ K_l, 4.27) or the upper bound (K_u ≤ K_s, 4.26). Partial (regenerative)
 //! braking happens only on the upper bound (4.29a, 4.31a). Partial regeneration on the upper
 //! bound is used where the needed braking force is within the regenerative limit (4.3.4).
-//! [`classify_path`] applies these conditions interval by interval.
+//! [`classify_path`] applies these conditions interval by interval. Its K_u is the corridor's
+//! upper bound where the truck can follow it: a drop steeper than braking at F_b,max (4.6)
+//! allows is reached by braking at F_b,max ahead of it ([`braking_reach`]; the braking curves
+//! of the statistics at µ + 2Σ ask for up to 150 kN on 26 t), as the direct reference's force
+//! limits do.
 //!
 //! Note on (4.28)–(4.29): with ψ = γ_r, (4.22) gives β √(m/(2K)³) = γ_r ρA_f c_d/m, so the
 //! stabilisation energy of regeneration is K_sr = K_s γ_r^(−2/3) > K_s ([`stabilisation_regen_energy`]);
@@ -383,6 +387,10 @@ pub struct Totals {
     pub cost_j: f64,
     /// Largest traction excess over F_t,max(K̄) found in any interval, N (≈ 0 for a feasible run).
     pub max_traction_excess_n: f64,
+    /// Largest braking beyond F_b,max (traction, regeneration and friction together) found in
+    /// any interval, N (≈ 0 for a feasible run).
+    #[serde(default)]
+    pub max_braking_excess_n: f64,
 }
 
 /// Per-interval forces of a trajectory.
@@ -408,6 +416,7 @@ pub fn evaluate(corridor: &Corridor, range: std::ops::Range<usize>, k_j: &[f64],
         let x = interval(corridor, i, j, k_j[w], k_j[w + 1], force, beta, regen);
         let (h, g) = (corridor.s_m[j] - corridor.s_m[i], corridor.grade[i]);
         t.max_traction_excess_n = t.max_traction_excess_n.max(x.ft - force.max_tractive_force(x.kbar));
+        t.max_braking_excess_n = t.max_braking_excess_n.max(-(x.fbr + x.fbl) - force.f_b_max_n);
         t.energy_in_j += x.ft * h;
         t.energy_regen_j += gamma * (-x.fbr) * h;
         t.trip_time_s += x.dt;
@@ -598,11 +607,29 @@ pub struct Path {
     pub f_req_upper: Vec<f64>,
 }
 
+/// The largest K at the start of an interval of length h (grade g) from which braking at
+/// F_b,max reaches `kb` at its end: the mean control of [`interval`], u = ΔK/h − F_env(K̄) =
+/// −F_b,max, solved for K_a (F_env is linear in K̄, 4.2–4.5), J.
+pub fn braking_reach(force: &ForceModel, h: f64, grade: f64, kb: f64) -> f64 {
+    let a = force.air_coeff();
+    let r = force.rolling_force(grade) + force.grade_force(grade);
+    (kb * (1.0 / h + 0.5 * a) + force.f_b_max_n - r) / (1.0 / h - 0.5 * a)
+}
+
 /// Applies the partial-arc conditions of 4.3.3–4.3.5 along a section.
 pub fn classify_path(c: &Corridor, i0: usize, i1: usize, force: &ForceModel, beta: &Beta, regen: bool) -> Path {
     let n = i1 - i0 + 1;
     let k_lo: Vec<f64> = (i0..=i1).map(|i| force.kinetic_energy(c.v_lo_mps[i])).collect();
-    let k_hi: Vec<f64> = (i0..=i1).map(|i| force.kinetic_energy(c.v_hi_mps[i]).max(force.kinetic_energy(c.v_lo_mps[i]))).collect();
+    let mut k_hi: Vec<f64> = (i0..=i1).map(|i| force.kinetic_energy(c.v_hi_mps[i]).max(force.kinetic_energy(c.v_lo_mps[i]))).collect();
+    // K_u where the truck can follow it: a drop of K_u steeper than braking at F_b,max (a
+    // braking curve of the statistics at µ + 2Σ, 3.9–5.8 m/s² against 100 kN on 26 t) is
+    // reached by braking at F_b,max ahead of it, the largest K from which the next point's K_u
+    // is still reachable over the interval (the interval means of [`evaluate`])
+    for w in (0..n - 1).rev() {
+        let i = i0 + w;
+        let reach = braking_reach(force, c.s_m[i + 1] - c.s_m[i], c.grade[i], k_hi[w + 1]);
+        k_hi[w] = k_hi[w].min(reach).max(k_lo[w]);
+    }
     let k_path: Vec<f64> = (0..n).map(|w| stabilisation_energy(force, beta.at(i0 + w)).clamp(k_lo[w], k_hi[w])).collect();
     let mut class = Vec::with_capacity(n - 1);
     let mut f_req_upper = Vec::with_capacity(n - 1);
@@ -2719,6 +2746,30 @@ pub(crate) mod urban {
         solved_at_most_dp((2.0, 0.5), 22, 36.0, false);
     }
 
+    /// K_u of the nΣ = 2 corridors falls faster than the truck can brake where the braking
+    /// curves of the statistics at µ + 2Σ ask for more than F_b,max = 100 kN on 26 t: on the
+    /// (1 km/h, 2) corridor of Urban Delivery in 8 sections, by up to 50.8 kN (section 25).
+    /// The PMP rode those drops, braking 2.7 kN beyond F_b,max in section 19 and 13.3 kN in
+    /// section 22 at v_s = 100 km/h, and section 19 at 102 km/h was `approximate` (ψ 0.89 off
+    /// where the coast after the drop met K_u again). K_u is now reached by braking at F_b,max
+    /// ahead of such a drop ([`crate::pmp::braking_reach`]): every interval of the anchor path's
+    /// K_u can be followed, and the sections are `solved` with no braking beyond the limit.
+    #[test]
+    fn the_upper_bound_is_followed_only_as_fast_as_the_truck_can_brake() {
+        use crate::pmp::{self, Beta};
+        let (c, force) = urban_corridor(1.0, 2.0);
+        let beta = Beta::Constant(force.beta_for_speed(100.0 / 3.6));
+        for (_, i0, i1) in pmp::sections(&c).into_iter().filter(|x| x.2 > x.1) {
+            let path = pmp::classify_path(&c, i0, i1, &force, &beta, false);
+            let worst = path.f_req_upper.iter().fold(f64::INFINITY, |a, &b| a.min(b));
+            assert!(worst >= -force.f_b_max_n * (1.0 + 1e-9), "section at {} m: holding K_u needs {worst:.0} N", c.s_m[i0]);
+        }
+        for (sec, vs) in [(19, 102.0), (22, 100.0)] {
+            let (p, _) = solved_at_most_dp((1.0, 2.0), sec, vs, false);
+            assert!(p.totals.max_braking_excess_n < 1.0, "section {sec}: braking {:.0} N beyond F_b,max", p.totals.max_braking_excess_n);
+        }
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K
@@ -2930,6 +2981,18 @@ pub(crate) mod urban {
             _ => c,
         };
         let beta = if std::env::var("BENCH").is_ok() { Beta::from_reference(&c, &force) } else { Beta::Constant(force.beta_for_speed(vs / 3.6)) };
+        if std::env::var("STEEP").is_ok() {
+            // STEEP=1: intervals where holding K_u needs more braking than F_b,max
+            for (id, i0, i1) in pmp::sections(&c) {
+                if i1 <= i0 { continue; }
+                let path = pmp::classify_path(&c, i0, i1, &force, &beta, regen);
+                let steep: Vec<(f64, f64)> = path.f_req_upper.iter().enumerate().filter(|(_, f)| **f < -force.f_b_max_n).map(|(w, &f)| (c.s_m[i0 + w], -f - force.f_b_max_n)).collect();
+                if !steep.is_empty() {
+                    println!("STEEP sec {id}: {} intervals, worst {:.0} N beyond, at {:?}", steep.len(), steep.iter().map(|x| x.1).fold(0.0, f64::max), steep.iter().map(|x| x.0).collect::<Vec<_>>());
+                }
+            }
+            return;
+        }
         let t0 = std::time::Instant::now();
         let mut st = PmpSettings::new(beta.clone(), regen);
         if let Some(h) = std::env::var("HMAX").ok().and_then(|x| x.parse().ok()) {
@@ -2967,7 +3030,7 @@ pub(crate) mod urban {
             let de = 100.0 * (a.totals.energy_net_j - b.totals.energy_net_j) / b.totals.energy_net_j;
             let dt = 100.0 * (a.totals.trip_time_s - b.totals.trip_time_s) / b.totals.trip_time_s;
             let dc = 100.0 * (a.totals.cost_j - b.totals.cost_j) / b.totals.cost_j;
-            println!("sec {:3} [{:7.0},{:7.0}] exc {:.0} {:?} links {} dE {de:+.3} % dT {dt:+.3} % dCost {dc:+.4} % ({:+.1} kJ)", a.section, a.s_start_m, a.s_end_m, a.totals.max_traction_excess_n, a.status, a.links, (a.totals.cost_j - b.totals.cost_j) / 1e3);
+            println!("sec {:3} [{:7.0},{:7.0}] exc {:.0}/{:.0} {:?} links {} dE {de:+.3} % dT {dt:+.3} % dCost {dc:+.4} % ({:+.1} kJ)", a.section, a.s_start_m, a.s_end_m, a.totals.max_traction_excess_n, a.totals.max_braking_excess_n, a.status, a.links, (a.totals.cost_j - b.totals.cost_j) / 1e3);
         }
         for i in 0..c.len() - 1 {
             let kbar = 0.5 * (p.k_j[i] + p.k_j[i + 1]);

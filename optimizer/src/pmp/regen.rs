@@ -1654,7 +1654,12 @@ fn relabel(sec: &Section, b: &mut Built, lo: usize, hi: usize) {
         b.regime[w] = if x.ft > tol {
             if x.ft >= ft_least - tol { Regime::FullPower } else { Regime::PartialPower }
         } else if brake > r_most + tol {
-            if brake >= sec.force.f_b_max_n - tol { Regime::FullBraking } else { Regime::PartialBraking }
+            // (braking at F_b,max along K_u, where K_u is the braking curve that reaches a
+            // steeper drop of the corridor's bound ([`super::classify_path`]), is a partial arc
+            // on the bound: ψ = 0 there, the end of the full-braking band, and the bound's
+            // multiplier carries ψ, as on any braking arc of K_u)
+            let riding = |x: usize| (b.k[x] - sec.path.k_hi[x]).abs() <= 1e-6 * sec.path.k_hi[x].max(1.0);
+            if brake >= sec.force.f_b_max_n - tol && !(riding(w) && riding(w + 1)) { Regime::FullBraking } else { Regime::PartialBraking }
         } else if brake > tol {
             if brake >= r_least - tol { Regime::FullRegen } else { Regime::PartialRegen }
         } else {
