@@ -2770,6 +2770,18 @@ pub(crate) mod urban {
         }
     }
 
+    /// Section 6 of the (4 km/h, 1) corridor with regeneration at v_s = 110 km/h: the last 2 m
+    /// into the stop ride K_u with regeneration whose mean (42.1 kN) lies within the range of
+    /// its P/v limit over the interval, which `relabel` called full regeneration, a bang arc:
+    /// the run of the coast and the full-regeneration arc before it then reached into the stop
+    /// with ψ 0.12 below that arc's band. Along K_u it is a partial arc (ψ = γ_r), which the
+    /// arc meets with a jump of ψ up (4.32). Before, the section was `approximate` (the
+    /// builder's residual 0.36 stood); it is now `solved` at the DP's cost.
+    #[test]
+    fn regeneration_along_the_upper_bound_into_a_stop_is_a_partial_arc() {
+        solved_at_most_dp((4.0, 1.0), 6, 110.0, true);
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K

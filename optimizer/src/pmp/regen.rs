@@ -1651,17 +1651,19 @@ fn relabel(sec: &Section, b: &mut Built, lo: usize, hi: usize) {
         let (ft_least, _) = limit_range(|k| sec.force.max_tractive_force(k), b.k[w], b.k[w + 1], x.kbar);
         let (r_least, r_most) = if sec.regen { limit_range(|k| sec.force.max_regen_force(k), b.k[w], b.k[w + 1], x.kbar) } else { (0.0, 0.0) };
         let brake = -(x.fbr + x.fbl);
+        // braking at a limit along K_u (both ends on it) is a partial arc on the bound, whose
+        // label is the end of the limit's band and whose multiplier carries ψ, as on any
+        // braking arc of K_u: F_b,max where K_u is the braking curve that reaches a steeper
+        // drop of the corridor's bound ([`super::classify_path`]), and regeneration whose mean
+        // lies within the range of its P/v limit over the interval (K_u into a stop)
+        let riding = |x: usize| (b.k[x] - sec.path.k_hi[x]).abs() <= 1e-6 * sec.path.k_hi[x].max(1.0);
+        let on_upper = riding(w) && riding(w + 1);
         b.regime[w] = if x.ft > tol {
             if x.ft >= ft_least - tol { Regime::FullPower } else { Regime::PartialPower }
         } else if brake > r_most + tol {
-            // (braking at F_b,max along K_u, where K_u is the braking curve that reaches a
-            // steeper drop of the corridor's bound ([`super::classify_path`]), is a partial arc
-            // on the bound: ψ = 0 there, the end of the full-braking band, and the bound's
-            // multiplier carries ψ, as on any braking arc of K_u)
-            let riding = |x: usize| (b.k[x] - sec.path.k_hi[x]).abs() <= 1e-6 * sec.path.k_hi[x].max(1.0);
-            if brake >= sec.force.f_b_max_n - tol && !(riding(w) && riding(w + 1)) { Regime::FullBraking } else { Regime::PartialBraking }
+            if brake >= sec.force.f_b_max_n - tol && !on_upper { Regime::FullBraking } else { Regime::PartialBraking }
         } else if brake > tol {
-            if brake >= r_least - tol { Regime::FullRegen } else { Regime::PartialRegen }
+            if brake >= r_least - tol && !on_upper { Regime::FullRegen } else { Regime::PartialRegen }
         } else {
             Regime::Coasting
         };
