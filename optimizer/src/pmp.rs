@@ -2782,6 +2782,30 @@ pub(crate) mod urban {
         solved_at_most_dp((4.0, 1.0), 6, 110.0, true);
     }
 
+    /// Section 14 of the benchmark (1 km/h, 0.5, β per subsection) with the study's 1 m steps:
+    /// K_s steps up from 578 to 844 kJ at 7717 m while K_l, the full-power curve, rises to 786
+    /// kJ. Full power through K_u's corner at 7704 m passes the new K_s by 3 kJ, coasts a metre
+    /// and switches back to full power onto it; the two intervals of those switches have
+    /// partial means, and `relabel` called them partial power, 0.7 % below the anchor (the
+    /// check's −0.0069 at 7717 m). Partial power off its anchor at both ends is now the
+    /// full-power arc that switches inside the interval; the section is `solved` at the DP's
+    /// cost (it was at 0.5 m already).
+    #[test]
+    fn switches_next_to_a_step_of_k_s_are_no_partial_arc() {
+        use crate::energy_dp::{self, EnergyDpSettings};
+        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
+        let (c, force) = urban_corridor(1.0, 0.5);
+        let part = c.sections(14, 14);
+        let beta = Beta::from_reference(&part, &force);
+        let st = PmpSettings { h_max_m: 1.0, ..PmpSettings::new(beta.clone(), false) };
+        let p = pmp::solve(&part, &force, &st).unwrap();
+        assert_eq!(p.sections[0].status, SectionStatus::Solved, "{:?}", p.sections[0]);
+        crate::pmp::tests::check_necessary_conditions(&part, &force, &beta, &p, false);
+        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, false)).unwrap();
+        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
+        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K

@@ -1688,6 +1688,14 @@ fn relabel(sec: &Section, b: &mut Built, lo: usize, hi: usize) {
     // brakes along K_u from there, a partial arc whose label closes the arc before it — the
     // stop itself, where ψ is free, would close nothing)
     let into_stop = |w: usize| w + 2 == n && sec.path.k_hi[n - 1] <= 0.0;
+    // partial power off its anchor at both ends of an interval is no partial arc (4.25–4.27):
+    // full power switches inside it, to or from a coast, next to a junction onto the anchor
+    // (full power past a step of K_s up, a metre of coasting and full power back onto it)
+    for w in lo.max(1)..(hi + 1).min(n - 2) {
+        if b.regime[w] == Regime::PartialPower && !anchored(w, Regime::PartialPower) && !anchored(w + 1, Regime::PartialPower) {
+            b.regime[w] = Regime::FullPower;
+        }
+    }
     for w in lo..(hi + 1).min(n - 1) {
         if !is_bang(b.regime[w]) && !into_stop(w) && anchored(w, b.regime[w]) != anchored(w + 1, b.regime[w]) {
             let prev = (w > 0 && is_bang(b.regime[w - 1])).then(|| b.regime[w - 1]);
