@@ -2806,6 +2806,19 @@ pub(crate) mod urban {
         assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
     }
 
+    /// Section 11 of the (4 km/h, 1) corridor with regeneration at v_s = 110 km/h: the truck
+    /// leaves partial power on K_u near 6930 m, coasts, switches to full regeneration where ψ
+    /// falls to γ_r, and meets K_u at the corner at 6973 m where its drop ends (ψ free there:
+    /// the jump up onto partial regeneration, 4.32). The links put the switch on the grid at
+    /// 6963 m, 0.3 m before ψ reaches γ_r (0.0029 off), and the exit shooting knew one arc only.
+    /// A run of two bang arcs is now shot too: the switch where ψ meets the threshold, the exit
+    /// (6929.67 m) where the second arc meets the corner. The section is `solved` (0.2 J dearer
+    /// than the links' trajectory).
+    #[test]
+    fn a_coast_into_full_regeneration_is_shot_with_its_switch_off_the_grid() {
+        solved_at_most_dp((4.0, 1.0), 11, 110.0, true);
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K

@@ -294,25 +294,48 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
         while e < n - 1 && cur.regime[e] == r {
             e += 1;
         }
+        // a second bang arc after a switch at the threshold between the two bands (a coast
+        // into full regeneration before K_u): the shot switches where ψ crosses it, off the
+        // grid, and the rebuild then splits that interval ([`split`])
+        let (mut r2, mut th) = (r, f64::NAN);
+        if e < n - 1 && is_bang(cur.regime[e]) && cur.regime[e] != r {
+            let rb = cur.regime[e];
+            let ((la, ha), (lb, hb)) = (psi_band(sec, r), psi_band(sec, rb));
+            th = if (hb - la).abs() < 1e-12 { la } else if (lb - ha).abs() < 1e-12 { ha } else { f64::NAN };
+            if th.is_finite() {
+                r2 = rb;
+                while e < n - 1 && cur.regime[e] == rb {
+                    e += 1;
+                }
+            }
+        }
+        let two = r2 != r;
+        // (+1: ψ rises through the threshold into the second band)
+        let dir = if two && th == psi_band(sec, r).1 { 1.0 } else { -1.0 };
         let next = a;
         a = e.max(a + 1);
         let Some(l1) = (e < n - 1).then(|| psi_label(sec, cur.regime[e])).flatten() else { continue };
         // the ends must be closed: ψ = l0 after the exit, ψ = l1 at the meeting (4.32 allows no
-        // jump into the arc's band there)
-        let (lo_b, hi_b) = psi_band(sec, r);
+        // jump into the arc's band there); a run of two arcs may meet the bound open, its
+        // switch then fixed by ψ and its exit by the meeting
+        let (lo_b, hi_b) = psi_band(sec, r2);
         let side_a = bound_side(sec, cur.k[next], next);
         let side_e = bound_side(sec, cur.k[e], e);
         if cfg!(test) && std::env::var("PMP_TRACE").is_ok() {
-            eprintln!("refine_exits: candidate {:?} {}..{} sides {side_a} {side_e} labels {l0} {l1}", r, sec.s(next), sec.s(e));
+            eprintln!("refine_exits: candidate {:?}{} {}..{} sides {side_a} {side_e} labels {l0} {l1}", r, if two { format!(" → {r2:?} at ψ {th}") } else { String::new() }, sec.s(next), sec.s(e));
         }
-        let closed = |l: f64, up: f64| up == 0.0 || (up > 0.0 && hi_b <= l + 1e-12) || (up < 0.0 && lo_b >= l - 1e-12);
+        let closed_in = |(lo_b, hi_b): (f64, f64), l: f64, up: f64| up == 0.0 || (up > 0.0 && hi_b <= l + 1e-12) || (up < 0.0 && lo_b >= l - 1e-12);
+        let closed = |l: f64, up: f64| closed_in((lo_b, hi_b), l, up);
         // the label of K_u where the arc meets it: a run labelled up to a partial arc of
         // regeneration may meet K_u a few metres before it, on a stretch that needs friction
         // (ψ = 0, closed for full regeneration: the last metres into a stop, where the
         // regenerative limit P/v catches up with K_u's deceleration)
         let upper_label = |w: usize| braking_label(sec, w.min(n - 2));
-        let meets_friction = side_e > 0.0 && (e.saturating_sub(3)..e).any(|w| bound_side(sec, cur.k[w + 1], w + 1) > 0.0 && upper_label(w) == Some(lo_b));
-        if side_e == 0.0 || !closed(l0, side_a) || !(closed(l1, -side_e) || meets_friction) {
+        // (ridden: an arc that meets K_u at the corner where such a stretch ends meets the
+        // partial arc after it)
+        let meets_friction = side_e > 0.0 && (e.saturating_sub(3)..e).any(|w| bound_side(sec, cur.k[w], w) > 0.0 && bound_side(sec, cur.k[w + 1], w + 1) > 0.0 && upper_label(w) == Some(lo_b));
+        let meeting_closed = closed(l1, -side_e) || meets_friction;
+        if side_e == 0.0 || !closed_in(psi_band(sec, r), l0, side_a) || !(meeting_closed || two) {
             continue;
         }
         let l_meet = |w: usize| if side_e > 0.0 { upper_label(w).filter(|&l| closed(l, -side_e)).unwrap_or(l1) } else { l1 };
@@ -324,24 +347,38 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
         };
         // the arc from exit x (grid offset + fraction): K at the grid points it passes, and the
         // meeting (offset + fraction, ψ there), or None when it leaves the corridor first
-        let shoot = |x: f64| -> Option<(Vec<(usize, f64)>, f64, f64)> {
+        // (and the interval of the switch, None for one arc)
+        let shoot = |x: f64| -> Option<(Vec<(usize, f64)>, f64, f64, Option<usize>)> {
             let (mut w, mut f) = (x.floor() as usize, x - x.floor());
             let (mut k, mut p) = (anchor(w, f), l0);
             let mut pts = Vec::new();
+            let (mut ra, mut switched) = (r, None);
             while w + 1 < n && w <= e + 2 {
                 let len = sec.s(w + 1) - sec.s(w);
                 let rem = (1.0 - f) * len;
                 let nsub = (rem / sec.h_max).ceil().max(1.0) as usize;
                 let h = rem / nsub as f64;
                 for j in 0..nsub {
-                    let kn = integrate_span(sec, w, k, h, |y| bang_control(sec, r, y));
-                    let pn = p + adjoint_step(sec, w, 0.5 * (k + kn), r, p, h);
+                    let mut kn = integrate_span(sec, w, k, h, |y| bang_control(sec, ra, y));
+                    let mut pn = p + adjoint_step(sec, w, 0.5 * (k + kn), ra, p, h);
+                    if ra != r2 && (pn - th) * dir > 0.0 {
+                        // the switch inside this step, where ψ meets the threshold
+                        let t = ((th - p) / (pn - p)).clamp(0.0, 1.0);
+                        let km = integrate_span(sec, w, k, t * h, |y| bang_control(sec, r, y));
+                        kn = integrate_span(sec, w, km, (1.0 - t) * h, |y| bang_control(sec, r2, y));
+                        pn = th + adjoint_step(sec, w, 0.5 * (km + kn), r2, th, (1.0 - t) * h);
+                        (ra, switched) = (r2, Some(w));
+                    }
                     let fa = f + (1.0 - f) * j as f64 / nsub as f64;
                     let fb = f + (1.0 - f) * (j + 1) as f64 / nsub as f64;
                     let (ga, gb) = ((k - bound_e(w, fa)) * side_e, (kn - bound_e(w, fb)) * side_e);
                     if gb >= 0.0 {
+                        // (a run of two arcs meets on its second)
+                        if ra != r2 {
+                            return None;
+                        }
                         let t = if ga < 0.0 { ga / (ga - gb) } else { 0.0 };
-                        return Some((pts, w as f64 + fa + (fb - fa) * t, p + (pn - p) * t - l_meet(w)));
+                        return Some((pts, w as f64 + fa + (fb - fa) * t, p + (pn - p) * t - l_meet(w), switched));
                     }
                     if kn < sec.path.k_lo[w.min(n - 1)].min(sec.path.k_lo[(w + 1).min(n - 1)]) * (1.0 - 1e-6) - 1.0 || kn > sec.path.k_hi[w].max(sec.path.k_hi[(w + 1).min(n - 1)]) * (1.0 + 1e-6) + 1.0 {
                         return None;
@@ -354,7 +391,11 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
             }
             None
         };
-        let res = |x: f64| shoot(x).map(|(_, _, r)| r);
+        // the residual of the shooting: ψ against the label at a closed meeting; at an open one
+        // (two arcs, ψ free there by 4.32) where the meeting lies against the start of the
+        // partial arc, the corner of the bound that the grid's arc met: an arc that no longer
+        // meets the bound within the run meets it too late
+        let res = |x: f64| if meeting_closed { shoot(x).map(|(_, _, r, _)| r) } else { Some(shoot(x).map_or(f64::INFINITY, |(_, m, _, _)| m - e as f64)) };
         // a bracket next to the grid exit, the nearer side first
         let grid = next as f64;
         let lo_x = (grid - 1.0).max(1.0);
@@ -385,8 +426,9 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
                 None => break,
             }
         }
-        let x = 0.5 * (u + v);
-        let Some((pts, meet, _)) = shoot(x) else { continue };
+        // (an open meeting's root lies between an arc that meets and one that does not: the
+        // end of the bracket that meets)
+        let Some((x, (pts, meet, _, switched))) = [0.5 * (u + v), u, v].into_iter().find_map(|x| shoot(x).map(|s| (x, s))) else { continue };
         let mut t = cur.k.clone();
         let first = x.floor() as usize;
         // K on the partial arc up to the exit, on the arc to the meeting, on the bound after it
@@ -408,7 +450,10 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
             arcs.push((first, r));
         }
         if meet.fract() > 0.0 && wm > first {
-            arcs.push((wm, r));
+            arcs.push((wm, r2));
+        }
+        if let Some(ws) = switched {
+            arcs.push((ws, r));
         }
         relabel(sec, &mut trial, 0, n - 1);
         hold_friction(&mut trial, &friction);
