@@ -2216,12 +2216,24 @@ pub(crate) mod urban {
         beta: impl Fn(&Corridor, &ForceModel) -> crate::pmp::Beta,
         regen: bool,
     ) -> (crate::pmp::PmpSolution, crate::pmp::PmpSolution) {
+        solved_section_and_its_reference_at((dv, ns), sec, beta, regen, crate::pmp::PmpSettings::new(crate::pmp::Beta::Constant(0.0), regen).h_max_m)
+    }
+
+    /// [`solved_section_and_its_reference`] with the PMP's integration step `h_max_m` (the
+    /// study's `--h-max-m`).
+    fn solved_section_and_its_reference_at(
+        (dv, ns): (f64, f64),
+        sec: u32,
+        beta: impl Fn(&Corridor, &ForceModel) -> crate::pmp::Beta,
+        regen: bool,
+        h_max_m: f64,
+    ) -> (crate::pmp::PmpSolution, crate::pmp::PmpSolution) {
         use crate::energy_dp::{self, EnergyDpSettings};
         use crate::pmp::{self, PmpSettings, SectionStatus};
         let (c, force) = urban_corridor(dv, ns);
         let part = c.sections(sec, sec);
         let beta = beta(&part, &force);
-        let p = pmp::solve(&part, &force, &PmpSettings::new(beta.clone(), regen)).unwrap();
+        let p = pmp::solve(&part, &force, &PmpSettings { h_max_m, ..PmpSettings::new(beta.clone(), regen) }).unwrap();
         assert_eq!(p.sections[0].status, SectionStatus::Solved, "{:?}", p.sections[0]);
         crate::pmp::tests::check_necessary_conditions(&part, &force, &beta, &p, regen);
         let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, regen)).unwrap();
@@ -2235,6 +2247,13 @@ pub(crate) mod urban {
         let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
         assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
         (p, d)
+    }
+
+    /// [`solved_at_most_dp`] with the study's 1 m integration step.
+    fn solved_at_most_dp_in_1_m_steps((dv, ns): (f64, f64), sec: u32, vs_kmh: f64, regen: bool) {
+        let (p, d) = solved_section_and_its_reference_at((dv, ns), sec, |_, force| crate::pmp::Beta::Constant(force.beta_for_speed(vs_kmh / 3.6)), regen, 1.0);
+        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
+        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
     }
 
     /// Whether the solution on section `sec` of the (dv, ns) corridor has v within 10⁻³ of v_l
@@ -2817,6 +2836,29 @@ pub(crate) mod urban {
     #[test]
     fn a_coast_into_full_regeneration_is_shot_with_its_switch_off_the_grid() {
         solved_at_most_dp((4.0, 1.0), 11, 110.0, true);
+    }
+
+    /// Section 23 of the (2 km/h, 1) corridor at v_s = 60.75 km/h (a run of the study's sweep)
+    /// in 1 m steps: full power rides K_l, the corridor's full-power curve, from the run's
+    /// start to K_l's corner at 17 597 m and coasts 343 m back down onto it. The stretch on K_l
+    /// began at the run's start, so the corner was no touch and the coast carried ψ of the
+    /// full-power arc, 1.0026 rising to 1.033 (above the coast's band; −0.033 where it met
+    /// K_l). Where the arc that rode the bound leaves it is now a touch (ψ jumps down on K_l,
+    /// 4.32); the section is `solved` at the DP's cost.
+    #[test]
+    fn full_power_along_the_lower_bound_from_a_run_start_coasts_off_its_corner_with_a_jump() {
+        solved_at_most_dp_in_1_m_steps((2.0, 1.0), 23, 60.75, false);
+    }
+
+    /// Section 13 of the (4 km/h, 1) corridor with regeneration at v_s = 110 km/h, a 24 m
+    /// crawl: the coast off K_u meets K_u's drop into the stop inside an interval whose mean
+    /// needs a little friction (29.3 kN against 26.9 kN of regeneration at its mean speed)
+    /// before the partial regeneration the trajectory rides. The exit shooting aimed at ψ = 0
+    /// (that interval's label) instead of γ_r, found no root, and the check's −0.05 stood.
+    /// The interval's label counts only where the trajectory rides it; the section is `solved`.
+    #[test]
+    fn a_coast_meeting_k_u_before_partial_regeneration_is_shot_to_its_label() {
+        solved_at_most_dp((4.0, 1.0), 13, 110.0, true);
     }
 
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the

@@ -338,7 +338,10 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
         if side_e == 0.0 || !closed_in(psi_band(sec, r), l0, side_a) || !(meeting_closed || two) {
             continue;
         }
-        let l_meet = |w: usize| if side_e > 0.0 { upper_label(w).filter(|&l| closed(l, -side_e)).unwrap_or(l1) } else { l1 };
+        // (the label of the meeting's interval only where the trajectory rides such a stretch:
+        // an arc that meets K_u inside an interval whose mean needs a little friction, before
+        // a partial arc of regeneration, meets that arc)
+        let l_meet = |w: usize| if side_e > 0.0 && meets_friction { upper_label(w).filter(|&l| closed(l, -side_e)).unwrap_or(l1) } else { l1 };
         let bound_e = |w: usize, f: f64| if side_e > 0.0 { sec.k_hi_at(w, f) } else { sec.k_lo_at(w, f) };
         let anchor = |w: usize, f: f64| match side_a {
             x if x > 0.0 => sec.k_hi_at(w, f),
@@ -891,8 +894,13 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
             // bound at a switch further in: full power that rides just above a plateau of K_l
             // up a climb and coasts off its corner where K_l falls, ψ jumping down there)
             let inner = p == a && best > a && b.regime[best] != b.regime[best - 1] && reaches(best, side);
+            // (and where the arc that rode the bound from the run's start leaves it: full power
+            // along K_l, the corridor's full-power curve, coasting off its corner)
+            let leaves = (p == a && !inner && q <= e).then(|| (p + 1..q).rev().find(|&w| b.regime[w] != b.regime[w - 1] && reaches(w, side))).flatten();
             if ((p > a && (reaches(best, side) || b.regime[best] == b.regime[best - 1])) || inner) && q <= e {
                 cuts.push((best, side));
+            } else if let Some(w) = leaves {
+                cuts.push((w, side));
             }
             p = q;
         }
