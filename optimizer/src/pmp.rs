@@ -2861,6 +2861,19 @@ pub(crate) mod urban {
         solved_at_most_dp((4.0, 1.0), 13, 110.0, true);
     }
 
+    /// Section 13 of the (2 km/h, 1) corridor at v_s = 77.4 km/h (a run of the study's sweep)
+    /// in 1 m steps, a 24 m crawl: full power meets K_u inside the fifth metre and the exit,
+    /// shot off the grid, leaves it 0.52 m after the next grid point, so the partial arc on
+    /// K_u is that grid point alone. The rebuild knew an exit inside an interval only after a
+    /// partial interval, and it solved the free full-power piece from the stop before the
+    /// piece after K_l's touch that fixes its end (−0.059 left at the braking arc). An exit
+    /// now may follow a bang arc that met the bound, and free pieces next to a solved one go
+    /// first; the section is `solved` at the DP's cost.
+    #[test]
+    fn a_crawl_that_holds_k_u_for_half_a_metre_is_rebuilt_from_its_exit() {
+        solved_at_most_dp_in_1_m_steps((2.0, 1.0), 13, 77.4, false);
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K

@@ -620,14 +620,16 @@ fn inside(sec: &Section, k: &[f64], regime: &[Regime], w: usize) -> Inside {
     }
 }
 
-/// Where a partial arc on a bound is left inside interval w: the interval before is a partial
-/// arc, K(s_w) lies on its bound (as the builder writes it, within 10⁻⁶), the interval carries
-/// a bang regime and K(s_{w+1}) lies off the bound, above where that arc takes K(s_w) over the
-/// whole interval (for K_u; below, for K_l). Returns the fraction θ of the interval still on the
+/// Where a partial arc on a bound is left inside interval w: K(s_w) lies on its bound (as the
+/// builder writes it, within 10⁻⁶), the interval carries a bang regime and K(s_{w+1}) lies off
+/// the bound, above where that arc takes K(s_w) over the whole interval (for K_u; below, for
+/// K_l). Returns the fraction θ of the interval still on the
 /// bound (bisection: the arc from the bound at θ against K(s_{w+1})).
 fn leave(sec: &Section, k: &[f64], regime: &[Regime], w: usize) -> Option<f64> {
     let n = sec.n();
-    if w == 0 || w + 2 >= n || !is_bang(regime[w]) || psi_label(sec, regime[w - 1]).is_none() {
+    // (the partial arc may be a point of the grid only: a bang arc that meets the bound inside
+    // the interval before, a crawl's full power onto K_u and a coast off it half a metre on)
+    if w == 0 || w + 2 >= n || !is_bang(regime[w]) {
         return None;
     }
     let tight = |a: f64, c: f64| (a - c).abs() <= 1e-6 * c.max(1.0);
@@ -916,10 +918,22 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
             (l, r)
         };
         let mut done = vec![false; pieces];
-        for free_pass in [false, true] {
+        // passes: the pieces an end or a switch fixes; then free pieces next to a piece already
+        // solved (in turn, so that a value known at one end travels along the run: a stop's
+        // free full-power piece waits for the piece after its touch of K_l); then any
+        let mut pass = 0;
+        while pass < 3 {
+            let mut progress = false;
+            let free_pass = pass > 0;
             for j in 0..pieces {
                 if done[j] {
                     continue;
+                }
+                if pass == 1 {
+                    let (le, re) = end_of(j, &psi, &arrive);
+                    if !le.is_some_and(|x| x.0.is_finite()) && !re.is_some_and(|x| x.0.is_finite()) {
+                        continue;
+                    }
                 }
                 let (u, v) = (cuts[j].0, cuts[j + 1].0);
                 let mut seg = vec![f64::NAN; v - u + 1];
@@ -989,6 +1003,10 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
                 psi[u..v].copy_from_slice(&seg[..v - u]);
                 arrive[v] = seg[v - u];
                 done[j] = true;
+                progress = true;
+            }
+            if !(pass == 1 && progress) {
+                pass += 1;
             }
         }
         // where a switch or a closed end lies inside its grid interval is not resolved: ψ there
