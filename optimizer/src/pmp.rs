@@ -2874,6 +2874,20 @@ pub(crate) mod urban {
         solved_at_most_dp_in_1_m_steps((2.0, 1.0), 13, 77.4, false);
     }
 
+    /// Section 20 of the (1 km/h, 0.5) corridor with regeneration at v_s = 69.075 km/h (a run
+    /// of the study's sweep) in 1 m steps: full power along K_l from the stop (K_l is the
+    /// full-power curve) for 103 m, a coast off its corner, full regeneration down onto K_l
+    /// where it falls (friction on K_l, ψ = 0). The stop's point lies on K_u (both bounds are
+    /// 0), so the stretch on K_l began one point after the run's start and its touch was its
+    /// closest point, the first metre: the coast kept ψ of the full-power arc and switched to
+    /// full regeneration at ψ 0.997 instead of γ_r (residual 0.30). A stretch that rides a
+    /// bound for more than an interval now has its touch where the arc leaves it; the
+    /// section is `solved` at the DP's cost, as in the study's runs at 60.75–110 km/h.
+    #[test]
+    fn full_power_along_the_lower_bound_from_a_stop_leaves_it_with_a_jump() {
+        solved_at_most_dp_in_1_m_steps((1.0, 0.5), 20, 69.075, true);
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K

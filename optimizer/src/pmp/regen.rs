@@ -898,8 +898,12 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
             let inner = p == a && best > a && b.regime[best] != b.regime[best - 1] && reaches(best, side);
             // (and where the arc that rode the bound from the run's start leaves it: full power
             // along K_l, the corridor's full-power curve, coasting off its corner)
-            let leaves = (p == a && !inner && q <= e).then(|| (p + 1..q).rev().find(|&w| b.regime[w] != b.regime[w - 1] && reaches(w, side))).flatten();
-            if ((p > a && (reaches(best, side) || b.regime[best] == b.regime[best - 1])) || inner) && q <= e {
+            // (also after the run's start, where the stretch rides the bound for more than an
+            // interval: full power along K_l from the stop, whose first point lies on K_u)
+            let leaves = (!inner && q <= e && (p == a || q - p >= 3)).then(|| (p + 1..q).rev().find(|&w| b.regime[w] != b.regime[w - 1] && reaches(w, side))).flatten();
+            if let Some(w) = leaves.filter(|_| p > a) {
+                cuts.push((w, side));
+            } else if ((p > a && (reaches(best, side) || b.regime[best] == b.regime[best - 1])) || inner) && q <= e {
                 cuts.push((best, side));
             } else if let Some(w) = leaves {
                 cuts.push((w, side));
