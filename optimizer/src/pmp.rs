@@ -2244,14 +2244,18 @@ pub(crate) mod urban {
     /// (4.12) at most 10⁻⁴ above the DP's.
     fn solved_at_most_dp((dv, ns): (f64, f64), sec: u32, vs_kmh: f64, regen: bool) -> (crate::pmp::PmpSolution, crate::pmp::PmpSolution) {
         let (p, d) = solved_section_and_its_reference((dv, ns), sec, |_, force| crate::pmp::Beta::Constant(force.beta_for_speed(vs_kmh / 3.6)), regen);
-        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
-        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+        assert_at_most_dp(&p, &d);
         (p, d)
     }
 
     /// [`solved_at_most_dp`] with the study's 1 m integration step.
     fn solved_at_most_dp_in_1_m_steps((dv, ns): (f64, f64), sec: u32, vs_kmh: f64, regen: bool) {
         let (p, d) = solved_section_and_its_reference_at((dv, ns), sec, |_, force| crate::pmp::Beta::Constant(force.beta_for_speed(vs_kmh / 3.6)), regen, 1.0);
+        assert_at_most_dp(&p, &d);
+    }
+
+    /// The PMP's cost (4.12) at most 10⁻⁴ above the direct reference's.
+    fn assert_at_most_dp(p: &crate::pmp::PmpSolution, d: &crate::pmp::PmpSolution) {
         let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
         assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
     }
@@ -2811,18 +2815,8 @@ pub(crate) mod urban {
     /// cost (it was at 0.5 m already).
     #[test]
     fn switches_next_to_a_step_of_k_s_are_no_partial_arc() {
-        use crate::energy_dp::{self, EnergyDpSettings};
-        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
-        let (c, force) = urban_corridor(1.0, 0.5);
-        let part = c.sections(14, 14);
-        let beta = Beta::from_reference(&part, &force);
-        let st = PmpSettings { h_max_m: 1.0, ..PmpSettings::new(beta.clone(), false) };
-        let p = pmp::solve(&part, &force, &st).unwrap();
-        assert_eq!(p.sections[0].status, SectionStatus::Solved, "{:?}", p.sections[0]);
-        crate::pmp::tests::check_necessary_conditions(&part, &force, &beta, &p, false);
-        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, false)).unwrap();
-        let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
-        assert!(rel < 1e-4, "PMP cost {:+.4} % above the DP's", 100.0 * rel);
+        let (p, d) = solved_section_and_its_reference_at((1.0, 0.5), 14, crate::pmp::Beta::from_reference, false, 1.0);
+        assert_at_most_dp(&p, &d);
     }
 
     /// Section 11 of the (4 km/h, 1) corridor with regeneration at v_s = 110 km/h: the truck
