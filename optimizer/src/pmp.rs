@@ -2882,6 +2882,19 @@ pub(crate) mod urban {
         solved_at_most_dp_in_1_m_steps((1.0, 0.5), 20, 69.075, true);
     }
 
+    /// Section 20 of the (6 km/h, 1) corridor with regeneration at v_s = 52.425 km/h (a run of
+    /// the study's sweep) in 1 m steps: full power along a rising K_l (the full-power curve) to
+    /// its peak at 13 843 m, full regeneration from there down onto K_l where it falls on a
+    /// 1–3 % descent, friction along it. The switch from full power to full regeneration
+    /// inside the last interval on K_l has no threshold (the two bands do not touch), so ψ has
+    /// to jump down there (4.32 on K_l); the rebuild had no cut at it and flagged the switch
+    /// (residual 1). It is now a cut; the section is `solved`, 3.7 kJ (0.5 % of its small
+    /// cost) below the DP, which follows K_l down with friction from its peak.
+    #[test]
+    fn full_power_along_the_lower_bound_switches_to_full_regeneration_with_a_jump() {
+        solved_at_most_dp_in_1_m_steps((6.0, 1.0), 20, 52.425, true);
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K

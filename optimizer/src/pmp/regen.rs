@@ -901,7 +901,11 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
             // (also after the run's start, where the stretch rides the bound for more than an
             // interval: full power along K_l from the stop, whose first point lies on K_u)
             let leaves = (!inner && q <= e && (p == a || q - p >= 3)).then(|| (p + 1..q).rev().find(|&w| b.regime[w] != b.regime[w - 1] && reaches(w, side))).flatten();
-            if let Some(w) = leaves.filter(|_| p > a) {
+            // (a bound ridden by a bang arc up to its corner, left by a switch inside the last
+            // interval to a bang arc whose band does not touch the first one: full power along a
+            // rising K_l into full regeneration where K_l falls; ψ jumps down there, 4.32)
+            let jumps_off = (leaves.is_none() && q < e && q - p >= 3 && is_bang(b.regime[q]) && is_bang(b.regime[q - 1]) && b.regime[q] != b.regime[q - 1] && threshold(q).is_nan()).then_some(q);
+            if let Some(w) = leaves.filter(|_| p > a).or(jumps_off) {
                 cuts.push((w, side));
             } else if ((p > a && (reaches(best, side) || b.regime[best] == b.regime[best - 1])) || inner) && q <= e {
                 cuts.push((best, side));
