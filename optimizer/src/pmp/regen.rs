@@ -251,8 +251,11 @@ pub(super) fn close_psi(sec: &Section, b: &mut Built) {
 /// points moves ψ at the meeting by 0.03–0.1. The exit is moved along the partial arc by up to
 /// one interval either way to where the arc, integrated with (4.22), meets the bound with ψ at
 /// its label (bisection), K between the exit and the meeting rewritten from the arc and K on
-/// the bound from there. Returns the section with its ψ rebuilt when that closes it, is
-/// feasible and costs no more than 10⁻⁴ of the section above the trajectory it replaces.
+/// the bound from there. A run may also hold two bang arcs whose bands touch (a coast into full
+/// regeneration): the shot switches where ψ meets the threshold, and where the meeting is open
+/// (ψ may jump up onto K_u there, 4.32) the exit is shot so that the second arc meets the
+/// point the grid's arc met instead. Returns the section with its ψ rebuilt when that closes
+/// it, is feasible and costs no more than 10⁻⁴ of the section above the trajectory it replaces.
 fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
     let n = sec.n();
     let total = |k: &[f64]| (0..n - 1).map(|w| interval(sec.c, sec.i0 + w, sec.i0 + w + 1, k[w], k[w + 1], sec.force, sec.beta, sec.regen).cost).sum::<f64>();
