@@ -2216,7 +2216,7 @@ pub(crate) mod urban {
         beta: impl Fn(&Corridor, &ForceModel) -> crate::pmp::Beta,
         regen: bool,
     ) -> (crate::pmp::PmpSolution, crate::pmp::PmpSolution) {
-        solved_section_and_its_reference_at((dv, ns), sec, beta, regen, crate::pmp::PmpSettings::new(crate::pmp::Beta::Constant(0.0), regen).h_max_m)
+        solved_section_and_its_reference_at((dv, ns), sec, beta, regen, crate::pmp::default_h_max())
     }
 
     /// [`solved_section_and_its_reference`] with the PMP's integration step `h_max_m` (the
@@ -3088,7 +3088,8 @@ pub(crate) mod urban {
 
     /// Debug harness: PMP against the DP per section on Urban Delivery (env CYCLE = another
     /// VECTO cycle's name, DV, NS, VS km/h, REGEN, BENCH, FIRST/LAST sections, DPDV,
-    /// DUMP=file.csv, PMP_TRACE):
+    /// DUMP=file.csv, PMP_TRACE, STEEP=1: only list the intervals where holding K_u needs more
+    /// braking than F_b,max):
     /// `cargo test -p corridor-optimizer --lib urban::debug_sections -- --ignored --nocapture`.
     #[test]
     #[ignore = "debug harness"]

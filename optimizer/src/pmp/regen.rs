@@ -623,6 +623,11 @@ fn inside(sec: &Section, k: &[f64], regime: &[Regime], w: usize) -> Inside {
     }
 }
 
+/// Whether K = `a` lies on a bound at `c` as the builder writes it (within 10⁻⁶ of it).
+fn tight(a: f64, c: f64) -> bool {
+    (a - c).abs() <= 1e-6 * c.max(1.0)
+}
+
 /// Where a partial arc on a bound is left inside interval w: K(s_w) lies on its bound (as the
 /// builder writes it, within 10⁻⁶), the interval carries a bang regime and K(s_{w+1}) lies off
 /// the bound, above where that arc takes K(s_w) over the whole interval (for K_u; below, for
@@ -635,7 +640,6 @@ fn leave(sec: &Section, k: &[f64], regime: &[Regime], w: usize) -> Option<f64> {
     if w == 0 || w + 2 >= n || !is_bang(regime[w]) {
         return None;
     }
-    let tight = |a: f64, c: f64| (a - c).abs() <= 1e-6 * c.max(1.0);
     let (bound, side) = if tight(k[w], sec.path.k_hi[w]) {
         (&sec.path.k_hi, 1.0)
     } else if tight(k[w], sec.path.k_lo[w]) {
@@ -899,20 +903,23 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
             // bound at a switch further in: full power that rides just above a plateau of K_l
             // up a climb and coasts off its corner where K_l falls, ψ jumping down there)
             let inner = p == a && best > a && b.regime[best] != b.regime[best - 1] && reaches(best, side);
-            // (and where the arc that rode the bound from the run's start leaves it: full power
-            // along K_l, the corridor's full-power curve, coasting off its corner)
-            // (also after the run's start, where the stretch rides the bound for more than an
-            // interval: full power along K_l from the stop, whose first point lies on K_u)
+            // (a stretch that rides the bound — from the run's start, or for more than an
+            // interval — has its touch where the arc leaves it: full power along K_l, the
+            // corridor's full-power curve, coasting off its corner, also from a stop whose first
+            // point lies on K_u)
             let leaves = (!inner && q <= e && (p == a || q - p >= 3)).then(|| (p + 1..q).rev().find(|&w| b.regime[w] != b.regime[w - 1] && reaches(w, side))).flatten();
             // (a bound ridden by a bang arc up to its corner, left by a switch inside the last
             // interval to a bang arc whose band does not touch the first one: full power along a
             // rising K_l into full regeneration where K_l falls; ψ jumps down there, 4.32)
             let jumps_off = (leaves.is_none() && q < e && q - p >= 3 && is_bang(b.regime[q]) && is_bang(b.regime[q - 1]) && b.regime[q] != b.regime[q - 1] && threshold(q).is_nan()).then_some(q);
-            if let Some(w) = leaves.filter(|_| p > a).or(jumps_off) {
-                cuts.push((w, side));
-            } else if ((p > a && (reaches(best, side) || b.regime[best] == b.regime[best - 1])) || inner) && q <= e {
-                cuts.push((best, side));
-            } else if let Some(w) = leaves {
+            let at_best = ((p > a && (reaches(best, side) || b.regime[best] == b.regime[best - 1])) || inner) && q <= e;
+            let cut = match (leaves, jumps_off) {
+                (Some(w), _) if p > a => Some(w),
+                (_, Some(w)) => Some(w),
+                _ if at_best => Some(best),
+                (from_start, _) => from_start,
+            };
+            if let Some(w) = cut {
                 cuts.push((w, side));
             }
             p = q;
@@ -1738,8 +1745,7 @@ fn relabel(sec: &Section, b: &mut Built, lo: usize, hi: usize) {
         // braking arc of K_u: F_b,max where K_u is the braking curve that reaches a steeper
         // drop of the corridor's bound ([`super::classify_path`]), and regeneration whose mean
         // lies within the range of its P/v limit over the interval (K_u into a stop)
-        let riding = |x: usize| (b.k[x] - sec.path.k_hi[x]).abs() <= 1e-6 * sec.path.k_hi[x].max(1.0);
-        let on_upper = riding(w) && riding(w + 1);
+        let on_upper = tight(b.k[w], sec.path.k_hi[w]) && tight(b.k[w + 1], sec.path.k_hi[w + 1]);
         b.regime[w] = if x.ft > tol {
             if x.ft >= ft_least - tol { Regime::FullPower } else { Regime::PartialPower }
         } else if brake > r_most + tol {
