@@ -2895,6 +2895,20 @@ pub(crate) mod urban {
         solved_at_most_dp_in_1_m_steps((6.0, 1.0), 20, 52.425, true);
     }
 
+    /// Section 19 of the (1 km/h, 2) corridor at v_s = 110.7 km/h (the study's sweep, its last
+    /// section open without regeneration) in 1 m steps: partial power along K_u up to 13 319 m,
+    /// a 333 m coast down to where K_u drops at 13 652 m, braking at F_b,max into the drop.
+    /// ψ of the coast from the grid's exit reaches 0 fourteen metres before the braking curve
+    /// (−0.051 there), earlier exits make it worse, and an exit 0.6 m later makes the coast
+    /// touch K_u at 13 360 m, where it passes 308 J under it. The extremal is that touch: the
+    /// exit shot to the tangent (13 319.59 m), ψ jumping up there from 0.893 to 0.939 (4.32 on
+    /// K_u), the coast closing at ψ = 0 on the braking curve. The rebuild took the stretch
+    /// near K_u from the exit for the exit and flagged the meeting (residual 0.050).
+    #[test]
+    fn a_coast_that_touches_k_u_on_its_way_to_a_braking_curve_jumps_there() {
+        solved_at_most_dp_in_1_m_steps((1.0, 2.0), 19, 110.7, false);
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K

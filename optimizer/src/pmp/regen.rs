@@ -423,18 +423,32 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
                 }
             }
         }
-        let Some((mut u, mut v, ru)) = bracket else { continue };
-        for _ in 0..40 {
-            let m = 0.5 * (u + v);
-            match res(m) {
-                Some(rm) if rm * ru > 0.0 => u = m,
-                Some(_) => v = m,
-                None => break,
+        // (a closed meeting's bracket may hold no root but the exit where the arc starts to
+        // meet the bound earlier, ψ there far from its label: a tangent, below)
+        let root = |x: f64| !meeting_closed || res(x).is_some_and(|r| r.abs() <= PSI_TOL);
+        let shot = match bracket {
+            Some((mut u, mut v, ru)) => {
+                for _ in 0..40 {
+                    let m = 0.5 * (u + v);
+                    match res(m) {
+                        Some(rm) if rm * ru > 0.0 => u = m,
+                        Some(_) => v = m,
+                        None => break,
+                    }
+                }
+                // (an open meeting's root lies between an arc that meets and one that does not:
+                // the end of the bracket that meets)
+                let x = [0.5 * (u + v), u, v].into_iter().find(|&x| shoot(x).is_some());
+                match x {
+                    Some(x) if root(x) => shoot(x).map(|s| (x, s)),
+                    _ if !two => tangent_exit(&shoot, grid, lo_x, hi_x, e, side_e),
+                    _ => None,
+                }
             }
-        }
-        // (an open meeting's root lies between an arc that meets and one that does not: the
-        // end of the bracket that meets)
-        let Some((x, (pts, meet, _, switched))) = [0.5 * (u + v), u, v].into_iter().find_map(|x| shoot(x).map(|s| (x, s))) else { continue };
+            None if meeting_closed && !two => tangent_exit(&shoot, grid, lo_x, hi_x, e, side_e),
+            None => None,
+        };
+        let Some((x, (pts, meet, _, switched))) = shot else { continue };
         let mut t = cur.k.clone();
         let first = x.floor() as usize;
         // K on the partial arc up to the exit, on the arc to the meeting, on the bound after it
@@ -496,6 +510,37 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
         out.links += 1;
         out
     })
+}
+
+/// The exit of a coast shot to where it touches the bound it meets later (a tangent on the
+/// way): no exit next to the grid's closes the meeting, and the arc from one interval over
+/// meets the bound much earlier, so the arc that closes turns against the bound on the way and
+/// ψ jumps there (4.32), the jump fixed by the meeting. The exit is bisected between the arc
+/// that still meets where the grid's arc met and the one that meets earlier; its arc touches
+/// the bound within the bisection's width. Kept only where the jump the meeting needs has the
+/// sign the bound allows (up on K_u, down on K_l: ψ at the meeting short of its label on the
+/// side of the bound), which the rebuild then checks ([`reconstruct_psi`] cuts such a touch).
+#[allow(clippy::type_complexity)]
+fn tangent_exit(shoot: &dyn Fn(f64) -> Option<(Vec<(usize, f64)>, f64, f64, Option<usize>)>, grid: f64, lo_x: f64, hi_x: f64, e: usize, side: f64) -> Option<(f64, (Vec<(usize, f64)>, f64, f64, Option<usize>))> {
+    let late = |x: f64| shoot(x).is_some_and(|(_, m, _, _)| m > e as f64 - 1.5);
+    let early = |x: f64| shoot(x).is_some_and(|(_, m, _, _)| m < e as f64 - 3.0);
+    if !late(grid) {
+        return None;
+    }
+    let far = [hi_x, lo_x].into_iter().find(|&y| y != grid && early(y))?;
+    let (mut u, mut v) = (grid, far);
+    for _ in 0..50 {
+        let m = 0.5 * (u + v);
+        if late(m) {
+            u = m;
+        } else if early(m) {
+            v = m;
+        } else {
+            return None;
+        }
+    }
+    let s = shoot(u)?;
+    (s.2 * side < 0.0).then_some((u, s))
 }
 
 /// Tolerance on ψ of the reconstruction: bands, switch thresholds and closed ends (the band
@@ -913,10 +958,22 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
             // rising K_l into full regeneration where K_l falls; ψ jumps down there, 4.32)
             let jumps_off = (leaves.is_none() && q < e && q - p >= 3 && is_bang(b.regime[q]) && is_bang(b.regime[q - 1]) && b.regime[q] != b.regime[q - 1] && threshold(q).is_nan()).then_some(q);
             let at_best = ((p > a && (reaches(best, side) || b.regime[best] == b.regime[best - 1])) || inner) && q <= e;
+            // (a stretch joined to an end of the run still holds a touch where one arc turns
+            // against the bound further in, the gap rising between: a coast off K_u that passes
+            // just under it again before it meets its braking curve, `refine_exits` having shot
+            // the exit to that tangent)
+            let tangent = || {
+                let rise = |w: usize, range: std::ops::Range<usize>| range.map(gap).fold(0.0f64, f64::max) > gap(w) + 1e-4 * b.k[w].max(1.0);
+                (p + 1..q.min(e + 1).saturating_sub(1))
+                    .filter(|&w| gap(w) <= gap(w - 1) && gap(w) <= gap(w + 1) && reaches(w, side))
+                    .filter(|&w| (p > a || rise(w, p..w)) && (q <= e || rise(w, w + 1..q.min(e + 1))))
+                    .min_by(|&x, &y| gap(x).total_cmp(&gap(y)))
+            };
             let cut = match (leaves, jumps_off) {
                 (Some(w), _) if p > a => Some(w),
                 (_, Some(w)) => Some(w),
                 _ if at_best => Some(best),
+                (None, _) if p == a || q > e => tangent(),
                 (from_start, _) => from_start,
             };
             if let Some(w) = cut {
