@@ -2909,6 +2909,19 @@ pub(crate) mod urban {
         solved_at_most_dp_in_1_m_steps((1.0, 2.0), 19, 110.7, false);
     }
 
+    /// Section 16 of the narrow (1 km/h, 0.5) corridor at v_s = 110 km/h with regeneration:
+    /// partial regeneration along a flat K_u at 5.56 m/s up to 10 628 m, full regeneration off
+    /// it into the stop at 10 644 m, meeting K_u where it falls at 10 641 m, partial
+    /// regeneration along it into the stop. ψ of full regeneration falls from γ_r = 0.7 at the
+    /// exit with ψ' ∝ K^(−3/2) and left the band (−0.056) a metre before the meeting, where ψ
+    /// may jump up onto K_u (an open meeting, 4.32), which `refine_exits` did not shoot. The
+    /// exit is now shot to where ψ meets the band's edge at the meeting (10 628.19 m, meeting
+    /// at 10 639.66 m); the section is `solved`, 4.3 kJ below the DP.
+    #[test]
+    fn full_regeneration_into_a_stop_leaves_k_u_where_psi_meets_its_band_at_the_meeting() {
+        solved_at_most_dp((1.0, 0.5), 16, 110.0, true);
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K

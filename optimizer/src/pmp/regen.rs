@@ -338,13 +338,19 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
         // partial arc after it)
         let meets_friction = side_e > 0.0 && (e.saturating_sub(3)..e).any(|w| bound_side(sec, cur.k[w], w) > 0.0 && bound_side(sec, cur.k[w + 1], w + 1) > 0.0 && upper_label(w) == Some(lo_b));
         let meeting_closed = closed(l1, -side_e) || meets_friction;
-        if side_e == 0.0 || !closed_in(psi_band(sec, r), l0, side_a) || !(meeting_closed || two) {
+        // a single arc into an open meeting (ψ may jump onto the label there, 4.32) is shot
+        // only where ψ leaves the arc's band before it: full regeneration off K_u into the
+        // last metres before a stop, ψ' ∝ K^(−3/2) carrying it below 0 before the arc meets
+        // K_u's fall; the exit is moved so that ψ meets the band's edge there
+        let (edge, up_e) = if side_e > 0.0 { (lo_b, -1.0) } else { (hi_b, 1.0) };
+        let to_edge = !meeting_closed && !two;
+        if side_e == 0.0 || !closed_in(psi_band(sec, r), l0, side_a) || (to_edge && !edge.is_finite()) {
             continue;
         }
         // (the label of the meeting's interval only where the trajectory rides such a stretch:
         // an arc that meets K_u inside an interval whose mean needs a little friction, before
         // a partial arc of regeneration, meets that arc)
-        let l_meet = |w: usize| if side_e > 0.0 && meets_friction { upper_label(w).filter(|&l| closed(l, -side_e)).unwrap_or(l1) } else { l1 };
+        let l_meet = |w: usize| if to_edge { edge } else if side_e > 0.0 && meets_friction { upper_label(w).filter(|&l| closed(l, -side_e)).unwrap_or(l1) } else { l1 };
         let bound_e = |w: usize, f: f64| if side_e > 0.0 { sec.k_hi_at(w, f) } else { sec.k_lo_at(w, f) };
         let anchor = |w: usize, f: f64| match side_a {
             x if x > 0.0 => sec.k_hi_at(w, f),
@@ -401,7 +407,7 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
         // (two arcs, ψ free there by 4.32) where the meeting lies against the start of the
         // partial arc, the corner of the bound that the grid's arc met: an arc that no longer
         // meets the bound within the run meets it too late
-        let res = |x: f64| if meeting_closed { shoot(x).map(|(_, _, r, _)| r) } else { Some(shoot(x).map_or(f64::INFINITY, |(_, m, _, _)| m - e as f64)) };
+        let res = |x: f64| if meeting_closed || to_edge { shoot(x).map(|(_, _, r, _)| r) } else { Some(shoot(x).map_or(f64::INFINITY, |(_, m, _, _)| m - e as f64)) };
         // a bracket next to the grid exit, the nearer side first
         let grid = next as f64;
         let lo_x = (grid - 1.0).max(1.0);
@@ -410,6 +416,9 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
             eprintln!("refine_exits: arc {:?} {}..{} grid exit res {:?}, at {} {:?}, at {} {:?}", r, sec.s(next), sec.s(e), res(grid), lo_x, res(lo_x), hi_x, res(hi_x));
         }
         let Some(r0) = res(grid) else { continue };
+        if to_edge && r0 * up_e <= 0.5 * PSI_TOL {
+            continue;
+        }
         let mut bracket = None;
         for &(u, v) in &[(lo_x, grid), (grid, hi_x)] {
             if v <= u {
@@ -424,8 +433,9 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
             }
         }
         // (a closed meeting's bracket may hold no root but the exit where the arc starts to
-        // meet the bound earlier, ψ there far from its label: a tangent, below)
-        let root = |x: f64| !meeting_closed || res(x).is_some_and(|r| r.abs() <= PSI_TOL);
+        // meet the bound earlier, ψ there far from its label: a tangent, [`tangent_exit`])
+        let root = |x: f64| (!meeting_closed && !to_edge) || res(x).is_some_and(|r| r.abs() <= PSI_TOL);
+        let fallback = || if !two && !to_edge { tangent_exit(&shoot, grid, lo_x, hi_x, e, side_e) } else { None };
         let shot = match bracket {
             Some((mut u, mut v, ru)) => {
                 for _ in 0..40 {
@@ -438,15 +448,12 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
                 }
                 // (an open meeting's root lies between an arc that meets and one that does not:
                 // the end of the bracket that meets)
-                let x = [0.5 * (u + v), u, v].into_iter().find(|&x| shoot(x).is_some());
-                match x {
+                match [0.5 * (u + v), u, v].into_iter().find(|&x| shoot(x).is_some()) {
                     Some(x) if root(x) => shoot(x).map(|s| (x, s)),
-                    _ if !two => tangent_exit(&shoot, grid, lo_x, hi_x, e, side_e),
-                    _ => None,
+                    _ => fallback(),
                 }
             }
-            None if meeting_closed && !two => tangent_exit(&shoot, grid, lo_x, hi_x, e, side_e),
-            None => None,
+            None => fallback(),
         };
         let Some((x, (pts, meet, _, switched))) = shot else { continue };
         let mut t = cur.k.clone();
