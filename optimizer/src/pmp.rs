@@ -2922,6 +2922,23 @@ pub(crate) mod urban {
         solved_at_most_dp((1.0, 0.5), 16, 110.0, true);
     }
 
+    /// Section 23 of the narrow (1 km/h, 0.5) corridor at v_s = 110 km/h with regeneration, the
+    /// last 40 m into its stop at 22 956 m: partial power along K_u, a coast from 22 919 m,
+    /// full regeneration from where ψ meets γ_r, meeting K_u where it falls into the stop at
+    /// the point where regeneration alone can follow it (before it, holding K_u needs friction).
+    /// The builder's arc passes 32 J under K_u a metre before that point, which `refine_exits`
+    /// took for riding the friction stretch (ψ = 0 at the meeting, which no exit closes), and
+    /// its switch sat 0.3 m before ψ meets γ_r (residual 0.008). The meeting is now open unless
+    /// the trajectory rides the stretch as the builder writes it, an arc that meets K_u on its
+    /// first part counts as meeting too early, and the shot exit (22 919.44 m) puts the meeting
+    /// within an interval of the corner: `solved`, 15 kJ below the DP. Another run in the same
+    /// section, whose root was where an arc passing under K_u turns into one meeting it 6 m
+    /// before the corner, is no longer taken (+115 kJ).
+    #[test]
+    fn full_regeneration_meets_k_u_where_regeneration_alone_can_follow_it() {
+        solved_at_most_dp((1.0, 0.5), 23, 110.0, true);
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K

@@ -336,7 +336,10 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
         let upper_label = |w: usize| braking_label(sec, w.min(n - 2));
         // (ridden: an arc that meets K_u at the corner where such a stretch ends meets the
         // partial arc after it)
-        let meets_friction = side_e > 0.0 && (e.saturating_sub(3)..e).any(|w| bound_side(sec, cur.k[w], w) > 0.0 && bound_side(sec, cur.k[w + 1], w + 1) > 0.0 && upper_label(w) == Some(lo_b));
+        // (ridden as the builder writes it: a full regeneration that passes 32 J under K_u at
+        // the last point of such a stretch meets K_u where regeneration alone can follow it,
+        // the meeting open)
+        let meets_friction = side_e > 0.0 && (e.saturating_sub(3)..e).any(|w| tight(cur.k[w], sec.path.k_hi[w]) && tight(cur.k[w + 1], sec.path.k_hi[w + 1]) && upper_label(w) == Some(lo_b));
         let meeting_closed = closed(l1, -side_e) || meets_friction;
         // a single arc into an open meeting (ψ may jump onto the label there, 4.32) is shot
         // only where ψ leaves the arc's band before it: full regeneration off K_u into the
@@ -360,7 +363,7 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
         // the arc from exit x (grid offset + fraction): K at the grid points it passes, and the
         // meeting (offset + fraction, ψ there), or None when it leaves the corridor first
         // (and the interval of the switch, None for one arc)
-        let shoot = |x: f64| -> Option<(Vec<(usize, f64)>, f64, f64, Option<usize>)> {
+        let shot_at = |x: f64| -> Result<Shot, Miss> {
             let (mut w, mut f) = (x.floor() as usize, x - x.floor());
             let (mut k, mut p) = (anchor(w, f), l0);
             let mut pts = Vec::new();
@@ -387,13 +390,13 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
                     if gb >= 0.0 {
                         // (a run of two arcs meets on its second)
                         if ra != r2 {
-                            return None;
+                            return Err(Miss::Early);
                         }
                         let t = if ga < 0.0 { ga / (ga - gb) } else { 0.0 };
-                        return Some((pts, w as f64 + fa + (fb - fa) * t, p + (pn - p) * t - l_meet(w), switched));
+                        return Ok((pts, w as f64 + fa + (fb - fa) * t, p + (pn - p) * t - l_meet(w), switched));
                     }
                     if kn < sec.path.k_lo[w.min(n - 1)].min(sec.path.k_lo[(w + 1).min(n - 1)]) * (1.0 - 1e-6) - 1.0 || kn > sec.path.k_hi[w].max(sec.path.k_hi[(w + 1).min(n - 1)]) * (1.0 + 1e-6) + 1.0 {
-                        return None;
+                        return Err(Miss::Late);
                     }
                     (k, p) = (kn, pn);
                 }
@@ -401,13 +404,21 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
                 f = 0.0;
                 pts.push((w, k));
             }
-            None
+            Err(Miss::Late)
         };
+        let shoot = |x: f64| shot_at(x).ok();
         // the residual of the shooting: ψ against the label at a closed meeting; at an open one
         // (two arcs, ψ free there by 4.32) where the meeting lies against the start of the
         // partial arc, the corner of the bound that the grid's arc met: an arc that no longer
         // meets the bound within the run meets it too late
-        let res = |x: f64| if meeting_closed || to_edge { shoot(x).map(|(_, _, r, _)| r) } else { Some(shoot(x).map_or(f64::INFINITY, |(_, m, _, _)| m - e as f64)) };
+        // (an arc that meets the bound on its first part, before the switch, meets it too early)
+        let res = |x: f64| match shot_at(x) {
+            Ok((_, _, r, _)) if meeting_closed || to_edge => Some(r),
+            Ok((_, m, _, _)) => Some(m - e as f64),
+            Err(_) if meeting_closed || to_edge => None,
+            Err(Miss::Early) => Some(f64::NEG_INFINITY),
+            Err(Miss::Late) => Some(f64::INFINITY),
+        };
         // a bracket next to the grid exit, the nearer side first
         let grid = next as f64;
         let lo_x = (grid - 1.0).max(1.0);
@@ -434,7 +445,9 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
         }
         // (a closed meeting's bracket may hold no root but the exit where the arc starts to
         // meet the bound earlier, ψ there far from its label: a tangent, [`tangent_exit`])
-        let root = |x: f64| (!meeting_closed && !to_edge) || res(x).is_some_and(|r| r.abs() <= PSI_TOL);
+        // (an open meeting's: within an interval of the corner, not where an arc that passes
+        // under the bound turns into one that meets it metres before the corner)
+        let root = |x: f64| res(x).is_some_and(|r| r.abs() <= if meeting_closed || to_edge { PSI_TOL } else { 1.0 });
         let fallback = || if !two && !to_edge { tangent_exit(&shoot, grid, lo_x, hi_x, e, side_e) } else { None };
         let shot = match bracket {
             Some((mut u, mut v, ru)) => {
@@ -519,6 +532,19 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
     })
 }
 
+/// An arc shot by [`refine_exits`]: K at the grid points it passes, the meeting with the bound
+/// (grid offset + fraction), ψ there against its label, and the interval of a switch between
+/// two bang arcs.
+type Shot = (Vec<(usize, f64)>, f64, f64, Option<usize>);
+
+/// Why a shot arc meets no bound where it should: on its first arc, before the switch
+/// (`Early`), or not before it leaves the corridor on the other side or the run ends (`Late`).
+#[derive(Clone, Copy, Debug)]
+enum Miss {
+    Early,
+    Late,
+}
+
 /// The exit of a coast shot to where it touches the bound it meets later (a tangent on the
 /// way): no exit next to the grid's closes the meeting, and the arc from one interval over
 /// meets the bound much earlier, so the arc that closes turns against the bound on the way and
@@ -527,8 +553,7 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
 /// the bound within the bisection's width. Kept only where the jump the meeting needs has the
 /// sign the bound allows (up on K_u, down on K_l: ψ at the meeting short of its label on the
 /// side of the bound), which the rebuild then checks ([`reconstruct_psi`] cuts such a touch).
-#[allow(clippy::type_complexity)]
-fn tangent_exit(shoot: &dyn Fn(f64) -> Option<(Vec<(usize, f64)>, f64, f64, Option<usize>)>, grid: f64, lo_x: f64, hi_x: f64, e: usize, side: f64) -> Option<(f64, (Vec<(usize, f64)>, f64, f64, Option<usize>))> {
+fn tangent_exit(shoot: &dyn Fn(f64) -> Option<Shot>, grid: f64, lo_x: f64, hi_x: f64, e: usize, side: f64) -> Option<(f64, Shot)> {
     let late = |x: f64| shoot(x).is_some_and(|(_, m, _, _)| m > e as f64 - 1.5);
     let early = |x: f64| shoot(x).is_some_and(|(_, m, _, _)| m < e as f64 - 3.0);
     if !late(grid) {
