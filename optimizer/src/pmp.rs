@@ -959,6 +959,49 @@ fn regime_of_psi(force: &ForceModel, regen: bool, psi: f64) -> Regime {
     control_for_psi(force, regen, psi, 1e6).0
 }
 
+/// Longest braking stretch of K_u that a full-power arc may coast under, in grid intervals.
+const COAST_UNDER_MAX: usize = 20;
+
+/// Full power from point `w0` meets K_u inside interval `m`, where holding K_u needs braking,
+/// and a few intervals on (at most [`COAST_UNDER_MAX`]) partial power holds K_u again, with
+/// so little braking between that a coast stays within 2·10⁻³ of K_u there: the
+/// extremal coasts under K_u instead of braking on it — full power up to where it meets the
+/// coast integrated backward from that anchor point a (ψ = 1 there, a switch between touching
+/// bands), the coast (accelerating on the downhill that made holding K_u need braking) up to
+/// a, where ψ may jump up onto K_u (4.32). Arriving on the braking stretch would need ψ to
+/// jump down from ≥ 1 to γ_r or 0, which 4.32 excludes, and coasts off the full-power arc
+/// before it fall far below K_u ((2, 2) section 19 at v_s of 94 km/h: to K_l, 154 kJ above
+/// the DP). Returns the interval of the switch x, the anchor point a and K of the coast at
+/// x + 1..=a; `None` where the stretch is longer, ends otherwise, or the coast leaves the
+/// corridor or never meets the full-power arc.
+fn coast_under_braking(sec: &Section, k: &[f64], w0: usize, m: usize) -> Option<(usize, usize, Vec<f64>)> {
+    let n = sec.n();
+    let p = &sec.path;
+    let on_upper = |x: usize| (p.k_path[x] - p.k_hi[x]).abs() <= 1e-9 * p.k_hi[x].max(1.0);
+    let a = (m + 1..(m + 1 + COAST_UNDER_MAX).min(n - 1)).find(|&x| !matches!(p.class[x], PathClass::UpperBraking { .. }))?;
+    if p.class[a] != PathClass::PartialPower || !on_upper(a) || !(m..a).all(on_upper) {
+        return None;
+    }
+    let mut kc = vec![f64::NAN; a + 1];
+    kc[a] = p.k_path[a];
+    for y in (w0..a).rev() {
+        kc[y] = regen::integrate(sec, y, kc[y + 1], true, |_| 0.0);
+        if kc[y] > p.k_hi[y] * (1.0 + 1e-9) || kc[y] < p.k_lo[y] {
+            return None;
+        }
+        if y <= m && k[y] <= kc[y] {
+            return Some((y, a, kc[y + 1..=a].to_vec()));
+        }
+        if p.k_hi[y] - kc[y] > 2e-3 * p.k_hi[y] {
+            // (a coast that falls more than the touch tolerance of the rebuild under K_u:
+            // holding K_u needs real braking there — a crawl into regeneration after a launch,
+            // which the builder's coasts onto the braking arc link instead)
+            return None;
+        }
+    }
+    None
+}
+
 /// Solves one stop-to-stop section over corridor points i0..=i1.
 fn solve_section(sec: &Section) -> Built {
     let n = sec.n();
@@ -998,7 +1041,25 @@ fn solve_section(sec: &Section) -> Built {
             }
             b.regime[w] = Regime::FullPower;
             fill_run(&mut b, &run, true);
+            let under = matches!(run.event, Event::Upper { .. }).then(|| coast_under_braking(sec, &b.k, w, run.ev_w)).flatten();
             match run.event {
+                Event::Upper { .. } if under.is_some() => {
+                    // full power that meets K_u a few metres before holding it stops needing
+                    // braking (a grade change along a flat K_u after a step up of it): it
+                    // switches to a coast under K_u that meets it where partial power takes
+                    // over ([`coast_under_braking`])
+                    let Some((x, a, kc)) = under else { unreachable!() };
+                    for (y, &k) in (x + 1..=a).zip(&kc) {
+                        b.k[y] = k;
+                        b.psi[y] = f64::NAN;
+                    }
+                    b.regime[x] = Regime::FullPower;
+                    for y in x + 1..a {
+                        b.regime[y] = Regime::Coasting;
+                    }
+                    b.links += 1;
+                    w = a;
+                }
                 Event::UpperFree => {
                     let entry = run.ev_w + 1;
                     w = enter_upper(sec, &mut b, &run);
@@ -2937,6 +2998,20 @@ pub(crate) mod urban {
     #[test]
     fn full_regeneration_meets_k_u_where_regeneration_alone_can_follow_it() {
         solved_at_most_dp((1.0, 0.5), 23, 110.0, true);
+    }
+
+    /// Section 19 of the (2 km/h, 2) corridor at v_s = 94.05 km/h with regeneration (a run of
+    /// the study's sweep) in 1 m steps: K_u steps up by 476 kJ at 13 104 m on a 0.9 % descent,
+    /// full power from there meets it at 13 128.67 m, where holding K_u needs 0.7 of
+    /// regeneration for 1.3 m until the descent eases at 13 130 m and partial power holds it.
+    /// Arriving on that braking stretch needs ψ to jump down from ≥ 1 to γ_r, which 4.32
+    /// excludes, and every coast off the full-power arc before it fell to K_l: the builder
+    /// left a 300 m coast 1.5 MJ under K_u, with a feasibility gap, 154 kJ (0.70 %) above the
+    /// DP. Full power now switches to a coast that passes at most 2·10⁻³ under K_u and meets it
+    /// at 13 130 m (`coast_under_braking`): `solved`, 0.4 kJ below the DP.
+    #[test]
+    fn full_power_coasts_under_a_short_braking_stretch_of_k_u_onto_partial_power() {
+        solved_at_most_dp_in_1_m_steps((2.0, 2.0), 19, 94.05, true);
     }
 
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the

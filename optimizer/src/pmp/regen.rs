@@ -86,7 +86,7 @@ pub(super) fn friction_on_lower(sec: &Section) -> bool {
 
 /// Integrates dK/ds = u(K) + F_env(K) over section interval w (RK4, steps ≤ h_max): forward from
 /// K(s_w) = k0, or backward from K(s_{w+1}) = k0.
-fn integrate(sec: &Section, w: usize, k0: f64, backward: bool, u: impl Fn(f64) -> f64) -> f64 {
+pub(super) fn integrate(sec: &Section, w: usize, k0: f64, backward: bool, u: impl Fn(f64) -> f64) -> f64 {
     let len = sec.s(w + 1) - sec.s(w);
     integrate_span(sec, w, k0, if backward { -len } else { len }, u)
 }
