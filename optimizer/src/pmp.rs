@@ -58,6 +58,12 @@
 //!   exits are shot up to the meeting itself where those on the grid leave the coast open.
 //!   A run's substep in which ψ crosses γ_r is split there, and K_u is looked for on both
 //!   pieces (full regeneration after the crossing would pull K back under K_u by the end).
+//! * **Coasting under a short braking stretch of K_u.** Where full power meets K_u a few
+//!   metres before holding it stops needing braking (a descent that eases along a flat K_u,
+//!   just after a step up of it), arriving there would need ψ to jump down from ≥ 1 to the
+//!   braking label, which 4.32 excludes: full power switches (ψ = 1) to a coast integrated back
+//!   from the point where partial power holds K_u again, which stays within 2·10⁻³ of K_u and
+//!   meets it there (`coast_under_braking`).
 //! * **Exits on the full-power arc.** A stretch with ψ ≥ 1 runs from where full power starts
 //!   (a stop, the foot of a climb) through the anchor it reaches; a coast may leave it anywhere,
 //!   also before the anchor is reached (a 24 m crawl section where K_u is not worth reaching),

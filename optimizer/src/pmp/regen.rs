@@ -254,7 +254,13 @@ pub(super) fn close_psi(sec: &Section, b: &mut Built) {
 /// the bound from there. A run may also hold two bang arcs whose bands touch (a coast into full
 /// regeneration): the shot switches where ψ meets the threshold, and where the meeting is open
 /// (ψ may jump up onto K_u there, 4.32) the exit is shot so that the second arc meets the
-/// point the grid's arc met instead. Returns the section with its ψ rebuilt when that closes
+/// point the grid's arc met instead (an arc that meets the bound before its switch meets it
+/// too early; a root more than an interval from that point is a jump between an arc that
+/// passes under the bound and one that meets it metres before, no root). A single arc into an
+/// open meeting (full regeneration onto K_u before a stop) is shot where ψ would leave its
+/// band before the meeting, to meet the band's edge there. Where a closed meeting's bracket
+/// holds no root but a jump of the meeting point, the exit is shot to the tangent on the way
+/// ([`tangent_exit`]). Returns the section with its ψ rebuilt when that closes
 /// it, is feasible and costs no more than 10⁻⁴ of the section above the trajectory it replaces.
 fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
     let n = sec.n();
@@ -361,8 +367,8 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
             _ => cur.k[next],
         };
         // the arc from exit x (grid offset + fraction): K at the grid points it passes, and the
-        // meeting (offset + fraction, ψ there), or None when it leaves the corridor first
-        // (and the interval of the switch, None for one arc)
+        // meeting (offset + fraction, ψ there; and the interval of the switch, None for one
+        // arc), or why it meets no bound ([`Miss`])
         let shot_at = |x: f64| -> Result<Shot, Miss> {
             let (mut w, mut f) = (x.floor() as usize, x - x.floor());
             let (mut k, mut p) = (anchor(w, f), l0);
