@@ -603,6 +603,12 @@ pub enum PathClass {
     NeedsBraking,
 }
 
+/// Whether K = `k` of the anchor path lies on the bound at `b` (within 10⁻⁹: the path is the
+/// clamp of K_s, so it equals the bound there up to rounding).
+fn path_on_bound(k: f64, b: f64) -> bool {
+    (k - b).abs() <= 1e-9 * b.max(1.0)
+}
+
 /// Anchor path and its interval classes over points `i0..=i1` of a corridor.
 pub struct Path {
     pub k_path: Vec<f64>,
@@ -649,7 +655,7 @@ pub fn classify_path(c: &Corridor, i0: usize, i1: usize, force: &ForceModel, bet
         let (ka, kb) = (k_path[w], k_path[w + 1]);
         let f = need(ka, kb);
         let kbar = 0.5 * (ka + kb);
-        let on_upper = (ka - k_hi[w]).abs() <= 1e-9 * k_hi[w].max(1.0) && (kb - k_hi[w + 1]).abs() <= 1e-9 * k_hi[w + 1].max(1.0);
+        let on_upper = path_on_bound(ka, k_hi[w]) && path_on_bound(kb, k_hi[w + 1]);
         let tol = 1e-6 * force.f_t_max_n;
         let cls = if f >= -tol && f <= force.max_tractive_force(kbar) + tol {
             PathClass::PartialPower
@@ -970,7 +976,8 @@ const COAST_UNDER_MAX: usize = 20;
 
 /// Full power from point `w0` meets K_u inside interval `m`, where holding K_u needs braking,
 /// and a few intervals on (at most [`COAST_UNDER_MAX`]) partial power holds K_u again, with
-/// so little braking between that a coast stays within 2·10⁻³ of K_u there: the
+/// so little braking between that a coast stays within the rebuild's touch tolerance
+/// ([`regen::TOUCH_TOL`], 2·10⁻³) of K_u there: the
 /// extremal coasts under K_u instead of braking on it — full power up to where it meets the
 /// coast integrated backward from that anchor point a (ψ = 1 there, a switch between touching
 /// bands), the coast (accelerating on the downhill that made holding K_u need braking) up to
@@ -983,7 +990,7 @@ const COAST_UNDER_MAX: usize = 20;
 fn coast_under_braking(sec: &Section, k: &[f64], w0: usize, m: usize) -> Option<(usize, usize, Vec<f64>)> {
     let n = sec.n();
     let p = &sec.path;
-    let on_upper = |x: usize| (p.k_path[x] - p.k_hi[x]).abs() <= 1e-9 * p.k_hi[x].max(1.0);
+    let on_upper = |x: usize| path_on_bound(p.k_path[x], p.k_hi[x]);
     let a = (m + 1..(m + 1 + COAST_UNDER_MAX).min(n - 1)).find(|&x| !matches!(p.class[x], PathClass::UpperBraking { .. }))?;
     if p.class[a] != PathClass::PartialPower || !on_upper(a) || !(m..a).all(on_upper) {
         return None;
@@ -998,7 +1005,7 @@ fn coast_under_braking(sec: &Section, k: &[f64], w0: usize, m: usize) -> Option<
         if y <= m && k[y] <= kc[y] {
             return Some((y, a, kc[y + 1..=a].to_vec()));
         }
-        if p.k_hi[y] - kc[y] > 2e-3 * p.k_hi[y] {
+        if p.k_hi[y] - kc[y] > regen::TOUCH_TOL * p.k_hi[y] {
             // (a coast that falls more than the touch tolerance of the rebuild under K_u:
             // holding K_u needs real braking there — a crawl into regeneration after a launch,
             // which the builder's coasts onto the braking arc link instead)
@@ -1047,25 +1054,24 @@ fn solve_section(sec: &Section) -> Built {
             }
             b.regime[w] = Regime::FullPower;
             fill_run(&mut b, &run, true);
+            // full power that meets K_u a few metres before holding it stops needing braking (a
+            // grade change along a flat K_u after a step up of it): it switches to a coast under
+            // K_u that meets it where partial power takes over ([`coast_under_braking`])
             let under = matches!(run.event, Event::Upper { .. }).then(|| coast_under_braking(sec, &b.k, w, run.ev_w)).flatten();
-            match run.event {
-                Event::Upper { .. } if under.is_some() => {
-                    // full power that meets K_u a few metres before holding it stops needing
-                    // braking (a grade change along a flat K_u after a step up of it): it
-                    // switches to a coast under K_u that meets it where partial power takes
-                    // over ([`coast_under_braking`])
-                    let Some((x, a, kc)) = under else { unreachable!() };
-                    for (y, &k) in (x + 1..=a).zip(&kc) {
-                        b.k[y] = k;
-                        b.psi[y] = f64::NAN;
-                    }
-                    b.regime[x] = Regime::FullPower;
-                    for y in x + 1..a {
-                        b.regime[y] = Regime::Coasting;
-                    }
-                    b.links += 1;
-                    w = a;
+            if let Some((x, a, kc)) = under {
+                for (y, &k) in (x + 1..=a).zip(&kc) {
+                    b.k[y] = k;
+                    b.psi[y] = f64::NAN;
                 }
+                b.regime[x] = Regime::FullPower;
+                for y in x + 1..a {
+                    b.regime[y] = Regime::Coasting;
+                }
+                b.links += 1;
+                w = a;
+                continue;
+            }
+            match run.event {
                 Event::UpperFree => {
                     let entry = run.ev_w + 1;
                     w = enter_upper(sec, &mut b, &run);

@@ -560,21 +560,20 @@ enum Miss {
 /// sign the bound allows (up on K_u, down on K_l: ψ at the meeting short of its label on the
 /// side of the bound), which the rebuild then checks ([`reconstruct_psi`] cuts such a touch).
 fn tangent_exit(shoot: &dyn Fn(f64) -> Option<Shot>, grid: f64, lo_x: f64, hi_x: f64, e: usize, side: f64) -> Option<(f64, Shot)> {
-    let late = |x: f64| shoot(x).is_some_and(|(_, m, _, _)| m > e as f64 - 1.5);
-    let early = |x: f64| shoot(x).is_some_and(|(_, m, _, _)| m < e as f64 - 3.0);
-    if !late(grid) {
+    // where the arc from exit x meets the bound: where the grid's arc met it (late), metres
+    // earlier (early), or neither
+    let meets = |x: f64| shoot(x).and_then(|(_, m, _, _)| if m > e as f64 - 1.5 { Some(true) } else if m < e as f64 - 3.0 { Some(false) } else { None });
+    if meets(grid) != Some(true) {
         return None;
     }
-    let far = [hi_x, lo_x].into_iter().find(|&y| y != grid && early(y))?;
+    let far = [hi_x, lo_x].into_iter().find(|&y| y != grid && meets(y) == Some(false))?;
     let (mut u, mut v) = (grid, far);
     for _ in 0..50 {
         let m = 0.5 * (u + v);
-        if late(m) {
-            u = m;
-        } else if early(m) {
-            v = m;
-        } else {
-            return None;
+        match meets(m) {
+            Some(true) => u = m,
+            Some(false) => v = m,
+            None => return None,
         }
     }
     let s = shoot(u)?;
@@ -600,10 +599,14 @@ fn psi_rate(sec: &Section, w: usize, kbar: f64, r: Regime, psi: f64) -> f64 {
     super::adjoint_rate(sec.force, sec.regen, beta, kbar, psi, [dft, dfbr, dfbl])
 }
 
-/// Which bound K is on at point w (within 2·10⁻³ of it): +1 upper (ψ may jump up there, 4.32),
-/// −1 lower (ψ may jump down), 0 off the bounds.
+/// How near a bound K counts as on it for the rebuild of ψ (relative): a touch, a ridden
+/// stretch ([`bound_side`]).
+pub(super) const TOUCH_TOL: f64 = 2e-3;
+
+/// Which bound K is on at point w (within [`TOUCH_TOL`] of it): +1 upper (ψ may jump up there,
+/// 4.32), −1 lower (ψ may jump down), 0 off the bounds.
 fn bound_side(sec: &Section, k: f64, w: usize) -> f64 {
-    let near = |a: f64, c: f64| (a - c).abs() <= 2e-3 * c.max(1.0);
+    let near = |a: f64, c: f64| (a - c).abs() <= TOUCH_TOL * c.max(1.0);
     if near(k, sec.path.k_hi[w]) {
         1.0
     } else if near(k, sec.path.k_lo[w]) {
