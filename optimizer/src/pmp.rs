@@ -3026,6 +3026,28 @@ pub(crate) mod urban {
         solved_at_most_dp_in_1_m_steps((2.0, 2.0), 19, 94.05, true);
     }
 
+    /// Section 25 of the broad (6 km/h, 1) corridor at v_s = 60.75 km/h with regeneration (a
+    /// run of the study's sweep), 23 136–27 816 m: K_l falls from 63 to 37 km/h over 2 km of
+    /// 1–4 % descents while K_u stays at 91 km/h. The DP leaves K_l at 24 990 m and coasts
+    /// 1.95 km, up to 80 km/h, onto K_u where it falls to a 52 km/h plateau. Links reached
+    /// only 800 m, so the linking held the singular arc K_sr of (4.29b) (68.4 km/h, ψ = γ_r)
+    /// down the descents, regenerating, and came back to K_s with a jump of ψ off the bounds:
+    /// 187 kJ (0.82 %) above the DP, trip time +1.7 %. Wide linking now lets a coast run up to
+    /// 5 km: 3.3 kJ below the DP. (The section stays `approximate`: the coast touches K_sr for
+    /// 11 m and meets K_u 7 m before the plateau with ψ 0.012 above γ_r.)
+    #[test]
+    fn a_long_coast_off_k_l_over_the_descents_beats_holding_the_singular_regeneration_arc() {
+        use crate::energy_dp::{self, EnergyDpSettings};
+        use crate::pmp::{self, Beta, PmpSettings};
+        let (c, force) = urban_corridor(6.0, 1.0);
+        let part = c.sections(25, 25);
+        let beta = Beta::Constant(force.beta_for_speed(60.75 / 3.6));
+        let p = pmp::solve(&part, &force, &PmpSettings { h_max_m: 1.0, ..PmpSettings::new(beta.clone(), true) }).unwrap();
+        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, true)).unwrap();
+        assert!(p.totals.max_traction_excess_n < 1.0, "K jumps: traction excess {} N", p.totals.max_traction_excess_n);
+        assert_at_most_dp(&p, &d);
+    }
+
     /// Section 3 of the (4 km/h, 1) corridor with β per subsection: the builder held K_s of the
     /// old β up to the subsection boundary at 2040 m and jumped to the new K_s in one metre
     /// (201 kN of traction against 24.5 kN), and called the section `solved`. A section whose K

@@ -1303,7 +1303,8 @@ const MAX_LINK_M: f64 = 800.0;
 fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> f64, wide: bool) {
     let n = sec.n();
     // the cheapest link from `we` over t (gain against t's cost `pre`, samples after we up to the
-    // rejoin point exclusive); it only depends on t within MAX_LINK_M after we
+    // rejoin point exclusive); it only depends on t within MAX_LINK_M after we (HOLD_COAST_M
+    // with `wide`)
     let infeasible = |t: &[f64], w: usize| feasibility_gap(sec, t, w) > 0.0;
     // the free arcs of the links: full power, coasting, full regeneration
     let full = |k: f64| bang_control(sec, Regime::FullPower, k);
@@ -1358,8 +1359,12 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
     let best_link = |t: &[f64], pre: &[f64], we: usize| -> Vec<(f64, Vec<f64>)> {
         let mut best: Vec<(f64, Vec<f64>)> = Vec::new();
         let mut offer = |gain: f64, path: Vec<f64>| keep_link(&mut best, gain, path, wide);
-        for u in [&full as &dyn Fn(f64) -> f64, &coast, &regen] {
-            let (path, end, c, closed) = follow(t, we, we, t[we], 0.0, u, None);
+        // (wide: a coast may run up to HOLD_COAST_M before it meets t again — off K_l before a
+        // kilometre of descents in a broad corridor, over the stretch where t holds the
+        // singular arc K_sr of 4.29b, down onto K_u where it falls)
+        for (i, u) in [&full as &dyn Fn(f64) -> f64, &coast, &regen].into_iter().enumerate() {
+            let reach = if wide && i == 1 { HOLD_COAST_M } else { MAX_LINK_M };
+            let (path, end, c, closed) = follow_within(t, we, we, t[we], 0.0, u, None, reach);
             if closed && !path.is_empty() {
                 offer(pre[end] - pre[we] - c, path);
             }
@@ -1745,7 +1750,7 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         // only links whose window reaches a changed stretch can have changed
         pre = prefix(t);
         for (we, c) in cand.iter_mut().enumerate() {
-            let (s0, s1) = (sec.s(we), sec.s(we) + MAX_LINK_M);
+            let (s0, s1) = (sec.s(we), sec.s(we) + if wide { HOLD_COAST_M } else { MAX_LINK_M });
             if taken.iter().any(|&(a, b)| s0 <= sec.s(b) && sec.s(a) <= s1) {
                 *c = best_link(t, &pre, we);
             }
