@@ -3026,6 +3026,29 @@ pub(crate) mod urban {
         solved_at_most_dp_in_1_m_steps((2.0, 2.0), 19, 94.05, true);
     }
 
+    /// Section 18 of the narrow (1 km/h, 0.5) corridor at v_s = 69.075 km/h with regeneration
+    /// (a run of the study's sweep) in 1 m steps: a launch along K_l, full power off it to
+    /// 10 794 m, a coast, full regeneration from where ψ meets γ_r, meeting K_u where it falls
+    /// at 10 920 m. The links put the switch to the coast on the grid and the one to
+    /// regeneration 1.08 m after ψ meets γ_r (ψ 0.0027 below its band at 10 911 m), and
+    /// `refine_exits` shot only runs that leave a partial arc. A run that starts at a switch
+    /// between two bang arcs whose bands touch is now shot from that switch, along the arc
+    /// before it: full power 0.6 m longer, the open meeting where the grid's was. `solved`.
+    #[test]
+    fn a_coast_after_full_power_is_shot_from_its_switch() {
+        solved_at_most_dp_in_1_m_steps((1.0, 0.5), 18, 69.075, true);
+    }
+
+    /// Section 22 of the (1 km/h, 2) corridor at v_s = 110.7 km/h with regeneration (a run of
+    /// the study's sweep) in 1 m steps: full power off K_u at 14 784 m (ψ may jump there, so
+    /// the run's start is open), a coast from 14 825 m, meeting K_u's braking arc at 14 928 m
+    /// with ψ = γ_r. The grid's switch sat 0.9 m early for ψ (0.0026 off at the switch). The
+    /// second arc of a run whose start is open is now shot from its switch: `solved`.
+    #[test]
+    fn the_second_arc_of_a_run_with_an_open_start_is_shot_from_its_switch() {
+        solved_at_most_dp_in_1_m_steps((1.0, 2.0), 22, 110.7, true);
+    }
+
     /// Section 25 of the broad (6 km/h, 1) corridor at v_s = 60.75 km/h with regeneration (a
     /// run of the study's sweep), 23 136–27 816 m: K_l falls from 63 to 37 km/h over 2 km of
     /// 1–4 % descents while K_u stays at 91 km/h. The DP leaves K_l at 24 990 m and coasts

@@ -295,7 +295,12 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
     let mut a = 1;
     while a + 2 < n {
         let r = cur.regime[a];
-        let (Some(l0), true) = (psi_label(sec, cur.regime[a - 1]), is_bang(r)) else {
+        // (or a run that starts at a switch from another bang arc whose band touches its own:
+        // ψ at the threshold there, the switch shot along the arc before — full power off K_u
+        // into a coast that meets K_u's braking arc, the grid's switch 0.9 m early for ψ)
+        let th0 = band_threshold(sec, cur.regime[a - 1], r);
+        let before = th0.is_finite().then_some(cur.regime[a - 1]);
+        let (Some(l0), true) = (psi_label(sec, cur.regime[a - 1]).or(before.map(|_| th0)), is_bang(r)) else {
             a += 1;
             continue;
         };
@@ -306,11 +311,11 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
         // a second bang arc after a switch at the threshold between the two bands (a coast
         // into full regeneration before K_u): the shot switches where ψ crosses it, off the
         // grid, and the rebuild then splits that interval ([`split`])
+        let sw = e;
         let (mut r2, mut th) = (r, f64::NAN);
-        if e < n - 1 && is_bang(cur.regime[e]) && cur.regime[e] != r {
+        if e < n - 1 {
             let rb = cur.regime[e];
-            let ((la, ha), (lb, hb)) = (psi_band(sec, r), psi_band(sec, rb));
-            th = if (hb - la).abs() < 1e-12 { la } else if (lb - ha).abs() < 1e-12 { ha } else { f64::NAN };
+            th = band_threshold(sec, r, rb);
             if th.is_finite() {
                 r2 = rb;
                 while e < n - 1 && cur.regime[e] == rb {
@@ -328,7 +333,7 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
         // jump into the arc's band there); a run of two arcs may meet the bound open, its
         // switch then fixed by ψ and its exit by the meeting
         let (lo_b, hi_b) = psi_band(sec, r2);
-        let side_a = bound_side(sec, cur.k[next], next);
+        let side_a = if before.is_some() { 0.0 } else { bound_side(sec, cur.k[next], next) };
         let side_e = bound_side(sec, cur.k[e], e);
         if cfg!(test) && std::env::var("PMP_TRACE").is_ok() {
             eprintln!("refine_exits: candidate {:?}{} {}..{} sides {side_a} {side_e} labels {l0} {l1}", r, if two { format!(" → {r2:?} at ψ {th}") } else { String::new() }, sec.s(next), sec.s(e));
@@ -354,6 +359,11 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
         let (edge, up_e) = if side_e > 0.0 { (lo_b, -1.0) } else { (hi_b, 1.0) };
         let to_edge = !meeting_closed && !two;
         if side_e == 0.0 || !closed_in(psi_band(sec, r), l0, side_a) || (to_edge && !edge.is_finite()) {
+            // (a run of two arcs whose start is open — full power off K_u, where ψ may jump —
+            // still has its second arc, from the switch)
+            if two && !closed_in(psi_band(sec, r), l0, side_a) {
+                a = sw;
+            }
             continue;
         }
         // (the label of the meeting's interval only where the trajectory rides such a stretch:
@@ -361,9 +371,17 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
         // a partial arc of regeneration, meets that arc)
         let l_meet = |w: usize| if to_edge { edge } else if side_e > 0.0 && meets_friction { upper_label(w).filter(|&l| closed(l, -side_e)).unwrap_or(l1) } else { l1 };
         let bound_e = |w: usize, f: f64| if side_e > 0.0 { sec.k_hi_at(w, f) } else { sec.k_lo_at(w, f) };
-        let anchor = |w: usize, f: f64| match side_a {
-            x if x > 0.0 => sec.k_hi_at(w, f),
-            x if x < 0.0 => sec.k_lo_at(w, f),
+        // (K where the arc before leaves: on its bound, held level off the bounds, or along the
+        // bang arc before a switch)
+        let anchor = |w: usize, f: f64| match (before, side_a) {
+            (Some(rp), _) => {
+                // (past the grid's switch, the arc before continued from it)
+                let arc = |v: usize, k: f64, f: f64| integrate_span(sec, v, k, f * (sec.s(v + 1) - sec.s(v)), |y| bang_control(sec, rp, y));
+                let k = if w <= next { cur.k[w] } else { (next..w).fold(cur.k[next], |k, v| arc(v, k, 1.0)) };
+                arc(w, k, f)
+            }
+            (_, x) if x > 0.0 => sec.k_hi_at(w, f),
+            (_, x) if x < 0.0 => sec.k_lo_at(w, f),
             _ => cur.k[next],
         };
         // the arc from exit x (grid offset + fraction): K at the grid points it passes, and the
@@ -493,7 +511,7 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
             friction.extend((wm + 1..e).filter(|&w| upper_label(w) == Some(0.0) && bound_side(sec, trial.k[w], w) > 0.0 && bound_side(sec, trial.k[w + 1], w + 1) > 0.0));
         }
         if x.fract() > 0.0 {
-            arcs.push((first, r));
+            arcs.push((first, before.unwrap_or(r)));
         }
         if meet.fract() > 0.0 && wm > first {
             arcs.push((wm, r2));
@@ -641,6 +659,16 @@ fn psi_band(sec: &Section, r: Regime) -> (f64, f64) {
         Regime::FullRegen => (0.0, gamma),
         _ => (f64::NEG_INFINITY, 0.0),
     }
+}
+
+/// The switch threshold of ψ between two different bang regimes whose bands touch (1 between
+/// full power and coasting, γ_r between coasting and full regeneration), NaN otherwise.
+fn band_threshold(sec: &Section, ra: Regime, rb: Regime) -> f64 {
+    if ra == rb || !is_bang(ra) || !is_bang(rb) {
+        return f64::NAN;
+    }
+    let ((la, ha), (lb, hb)) = (psi_band(sec, ra), psi_band(sec, rb));
+    if (hb - la).abs() < 1e-12 { la } else if (ha - lb).abs() < 1e-12 { ha } else { f64::NAN }
 }
 
 /// How far ψ = p lies outside the band of the bang regime `r` (0 inside it).
@@ -875,11 +903,7 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
         let jump = after - before;
         if side == 0.0 { jump } else { (-jump * side).max(0.0) }
     };
-    let threshold = |w: usize| {
-        let (l0, h0) = band(b.regime[w - 1]);
-        let (l1, h1) = band(b.regime[w]);
-        if (h1 - l0).abs() < 1e-12 { l0 } else if (h0 - l1).abs() < 1e-12 { h0 } else { f64::NAN }
-    };
+    let threshold = |w: usize| band_threshold(sec, b.regime[w - 1], b.regime[w]);
     let kbar = |w: usize| 0.5 * (b.k[w] + b.k[w + 1]);
     // what happens inside each interval, once (the pieces' candidates below step over it often)
     let how: Vec<Inside> = (0..n - 1).map(|w| inside(sec, &b.k, &b.regime, w)).collect();
