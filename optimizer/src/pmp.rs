@@ -3049,6 +3049,27 @@ pub(crate) mod urban {
         solved_at_most_dp_in_1_m_steps((1.0, 2.0), 22, 110.7, true);
     }
 
+    /// Section 3 of the (2 km/h, 1) corridor at v_s = 77.4 km/h with regeneration (a run of the
+    /// study's sweep) in 1 m steps stays `approximate`, but for the last metres before its stop
+    /// only: the rebuild over the whole section is off by 0.004 at 3207 m, 9 m before it. The
+    /// status used to say ψ was 0.9 off at 1871 m: the links' rebuild over their own stretch
+    /// took the interval where the launch's full power meets K_l's plateau for a coast. An open
+    /// section now keeps the whole section's rebuild where it violates the conditions less, so
+    /// the reported residual is within the change tolerance (0.02) of the necessary-condition
+    /// check.
+    #[test]
+    fn an_open_section_reports_the_rebuild_that_meets_the_conditions_best() {
+        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
+        let (c, force) = urban_corridor(2.0, 1.0);
+        let part = c.sections(3, 3);
+        let beta = Beta::Constant(force.beta_for_speed(77.4 / 3.6));
+        let p = pmp::solve(&part, &force, &PmpSettings { h_max_m: 1.0, ..PmpSettings::new(beta, true) }).unwrap();
+        match p.sections[0].status {
+            SectionStatus::Approximate { at_s_m, residual } => assert!(residual.abs() < 0.02, "ψ {residual} off at {at_s_m} m"),
+            ref s => panic!("expected the section open near its stop, got {s:?}"),
+        }
+    }
+
     /// Section 25 of the broad (6 km/h, 1) corridor at v_s = 60.75 km/h with regeneration (a
     /// run of the study's sweep), 23 136–27 816 m: K_l falls from 63 to 37 km/h over 2 km of
     /// 1–4 % descents while K_u stays at 91 km/h. The DP leaves K_l at 24 990 m and coasts

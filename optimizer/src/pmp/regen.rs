@@ -225,6 +225,15 @@ pub(super) fn close_psi(sec: &Section, b: &mut Built) {
         *b = whole.clone();
     } else if let Some(refined) = refine_exits(sec, &whole) {
         *b = refined;
+    } else if let (Some((res, w)), &SectionStatus::Approximate { residual, .. }) = (rec, &b.status) {
+        // (open either way: the rebuild's ψ and regimes are kept where they meet the conditions
+        // better than what the builder or the links left — a relabelling over the links'
+        // stretch only took an interval where full power meets K_l's plateau for a coast, and
+        // reported ψ 0.9 off at the launch where the whole section's rebuild is off by 0.004
+        // only, in the last metres before the stop)
+        if residual != -1.0 && res.abs() < residual.abs() {
+            *b = Built { status: SectionStatus::Approximate { at_s_m: sec.s(w), residual: res }, ..whole.clone() };
+        }
     }
     if b.status == SectionStatus::Solved {
         // (a K that jumps, or falls below K_l, is no solution whatever its ψ)
