@@ -62,8 +62,14 @@
 //! first; where that leaves a section open, [`improve`] runs again from the builder's
 //! trajectory with `wide` linking: the non-overlapping set of links with the largest total gain
 //! per round ([`best_schedule`] over the undominated links of every start point,
-//! [`keep_link`]), corner links from anywhere inside the corridor, and full power from a corner
-//! held on the anchor path ([`Hold::Anchor`]). The DP of
+//! [`keep_link`]), corner links from anywhere inside the corridor, full power from a corner
+//! held on the anchor path ([`Hold::Anchor`]), and coasts up to [`HOLD_COAST_M`] long (in a
+//! broad corridor a coast off K_l over a kilometre of descents, where the links of
+//! [`MAX_LINK_M`] held the singular arc K_sr of (4.29b) instead, 0.82 % above the DP). A run
+//! of bang arcs that starts at a switch between two of them whose bands touch (full power to
+//! a coast at ψ = 1) is shot from that switch along the arc before it, like an exit. Where a
+//! section stays open, the rebuild's ψ and regimes are kept if they meet the conditions better
+//! than what the builder or the links left, so the status reports what is written. The DP of
 //! [`crate::energy_dp`] finds the same structure on Urban Delivery: full regeneration down to
 //! K_l where v_lo steepens, friction along K_l, full regeneration again into the stop.
 
@@ -269,7 +275,11 @@ pub(super) fn close_psi(sec: &Section, b: &mut Built) {
 /// open meeting (full regeneration onto K_u before a stop) is shot where ψ would leave its
 /// band before the meeting, to meet the band's edge there. Where a closed meeting's bracket
 /// holds no root but a jump of the meeting point, the exit is shot to the tangent on the way
-/// ([`tangent_exit`]). Returns the section with its ψ rebuilt when that closes
+/// ([`tangent_exit`]). A run may also start at a switch from another bang arc whose band
+/// touches its own (full power to a coast, ψ = 1 there): its "exit" is that switch, moved along
+/// the arc before it (continued past the grid's switch); the second arc of a two-arc run whose
+/// start is open (full power off K_u, where ψ may jump) is shot from its switch so. Returns the
+/// section with its ψ rebuilt when that closes
 /// it, is feasible and costs no more than 10⁻⁴ of the section above the trajectory it replaces.
 fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
     let n = sec.n();
