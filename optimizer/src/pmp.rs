@@ -2301,16 +2301,29 @@ pub(crate) mod urban {
         regen: bool,
         h_max_m: f64,
     ) -> (crate::pmp::PmpSolution, crate::pmp::PmpSolution) {
+        let (part, force, beta, p, d) = section_and_its_reference_at((dv, ns), sec, beta, regen, h_max_m);
+        assert_eq!(p.sections[0].status, crate::pmp::SectionStatus::Solved, "{:?}", p.sections[0]);
+        crate::pmp::tests::check_necessary_conditions(&part, &force, &beta, &p, regen);
+        (p, d)
+    }
+
+    /// Section `sec` of the (dv, ns) Urban Delivery corridor alone, solved by the PMP with
+    /// integration steps ≤ `h_max_m` and by the direct reference (DP at its default ∆v).
+    fn section_and_its_reference_at(
+        (dv, ns): (f64, f64),
+        sec: u32,
+        beta: impl Fn(&Corridor, &ForceModel) -> crate::pmp::Beta,
+        regen: bool,
+        h_max_m: f64,
+    ) -> (Corridor, ForceModel, crate::pmp::Beta, crate::pmp::PmpSolution, crate::pmp::PmpSolution) {
         use crate::energy_dp::{self, EnergyDpSettings};
-        use crate::pmp::{self, PmpSettings, SectionStatus};
+        use crate::pmp::{self, PmpSettings};
         let (c, force) = urban_corridor(dv, ns);
         let part = c.sections(sec, sec);
         let beta = beta(&part, &force);
         let p = pmp::solve(&part, &force, &PmpSettings { h_max_m, ..PmpSettings::new(beta.clone(), regen) }).unwrap();
-        assert_eq!(p.sections[0].status, SectionStatus::Solved, "{:?}", p.sections[0]);
-        crate::pmp::tests::check_necessary_conditions(&part, &force, &beta, &p, regen);
-        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, regen)).unwrap();
-        (p, d)
+        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta.clone(), regen)).unwrap();
+        (part, force, beta, p, d)
     }
 
     /// [`solved_section_and_its_reference`] at a constant β of v_s (km/h), and the PMP's cost
@@ -3081,13 +3094,7 @@ pub(crate) mod urban {
     /// 11 m and meets K_u 7 m before the plateau with ψ 0.012 above γ_r.)
     #[test]
     fn a_long_coast_off_k_l_over_the_descents_beats_holding_the_singular_regeneration_arc() {
-        use crate::energy_dp::{self, EnergyDpSettings};
-        use crate::pmp::{self, Beta, PmpSettings};
-        let (c, force) = urban_corridor(6.0, 1.0);
-        let part = c.sections(25, 25);
-        let beta = Beta::Constant(force.beta_for_speed(60.75 / 3.6));
-        let p = pmp::solve(&part, &force, &PmpSettings { h_max_m: 1.0, ..PmpSettings::new(beta.clone(), true) }).unwrap();
-        let d = energy_dp::solve(&part, &force, &EnergyDpSettings::new(beta, true)).unwrap();
+        let (_, _, _, p, d) = section_and_its_reference_at((6.0, 1.0), 25, |_, force| crate::pmp::Beta::Constant(force.beta_for_speed(60.75 / 3.6)), true, 1.0);
         assert!(p.totals.max_traction_excess_n < 1.0, "K jumps: traction excess {} N", p.totals.max_traction_excess_n);
         assert_at_most_dp(&p, &d);
     }
