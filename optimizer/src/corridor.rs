@@ -371,6 +371,10 @@ pub enum IssueKind {
     /// The lower bound was lowered to the full-power envelope (`repair_lower_bound`); the
     /// shortfall is how much it was lowered. Informational: the corridor is followable there.
     LowerRepaired,
+    /// The lower bound was capped below the fastest speed the truck can reach there at all
+    /// ([`cap_lower_bound_to_reach`]: full power from v_hi, a run-up included); the shortfall is
+    /// how much it was lowered. Informational.
+    LowerCapped,
 }
 
 /// A stretch [s_from_m, s_to_m] of consecutive grid steps with the same problem.
@@ -408,7 +412,7 @@ impl CorridorBuild {
     /// True when no issue makes the corridor inconsistent or unfollowable (repairs of the lower
     /// bound are informational).
     pub fn is_feasible(&self) -> bool {
-        self.issues.iter().all(|i| i.kind == IssueKind::LowerRepaired)
+        self.issues.iter().all(|i| matches!(i.kind, IssueKind::LowerRepaired | IssueKind::LowerCapped))
     }
 }
 
@@ -632,6 +636,65 @@ pub fn build_corridor(
     let mut issues = check_corridor(&corridor, force, &stall_steps, settings);
     issues.extend(merge_issues(IssueKind::LowerRepaired, &corridor.s_m, repairs, 0));
     Ok(CorridorBuild { corridor, drops, fallbacks, issues, settings: settings.clone() })
+}
+
+/// Room [`cap_lower_bound_to_reach`] leaves under the fastest reachable speed, m/s (0.1 km/h):
+/// a lower bound exactly on the full-power envelope from v_hi leaves one trajectory only, which
+/// a solver's grid or integrator may miss by its rounding.
+pub const REACH_MARGIN_MPS: f64 = 0.1 / 3.6;
+
+/// The fastest speed the truck can have at every corridor point, m/s: full tractive power
+/// (4.1–4.8 with F_b = 0, the RK4 step of the rises) from the upper bound, clipped to it,
+/// R(s_0) = v_hi(s_0), R(s_{k+1}) = min(v_hi(s_{k+1}), full-power step from R(s_k)). No
+/// trajectory inside the corridor is faster anywhere, so where v_lo > R no trajectory stays
+/// above v_lo, whatever run-up it takes before a climb.
+pub fn reachable_speed(c: &Corridor, force: &ForceModel) -> Vec<f64> {
+    let n = c.len();
+    let mut r = Vec::with_capacity(n);
+    if n == 0 {
+        return r;
+    }
+    r.push(c.v_hi_mps[0]);
+    for k in 0..n - 1 {
+        let ds = c.s_m[k + 1] - c.s_m[k];
+        let next = accelerate_step(force, r[k], c.grade[k], 1.0, ds).max(0.0);
+        r.push(next.min(c.v_hi_mps[k + 1]));
+    }
+    r
+}
+
+/// Lowers v_lo to [`REACH_MARGIN_MPS`] below the fastest reachable speed ([`reachable_speed`])
+/// wherever it lies above it: a climb so long that full power from v_hi, with any run-up the
+/// corridor allows, falls below v_r − v∆ (VECTO Long Haul at 81–84 km/h on its 4.8 % climb with
+/// the 26 t, 250 kW truck of Table 4.1: 19.5 km/h short). There the corridor asks what no truck
+/// of that power can do, and an optimiser can only report it infeasible; capped, the bound is
+/// what the truck can do and the rest of the corridor is kept as built. Unlike the builder's
+/// `repair_lower_bound` (full power from v_lo, step by step) it leaves alone every climb a
+/// run-up can take (Urban Delivery's, Regional Delivery's), so a corridor that is feasible is
+/// returned unchanged. Returns one [`IssueKind::LowerCapped`] issue per capped stretch.
+pub fn cap_lower_bound_to_reach(c: &mut Corridor, force: &ForceModel) -> Vec<CorridorIssue> {
+    let reach = reachable_speed(c, force);
+    let mut capped = Vec::new();
+    for k in 0..c.len() {
+        let r = reach[k];
+        // past a capped point the bound rises back at full power from the capped one (the
+        // margin would otherwise make it step up by 0.1 km/h in one grid step)
+        let rise = (k > 0 && capped.last().is_some_and(|x: &(usize, usize, f64, String)| x.0 == k - 1))
+            .then(|| accelerate_step(force, c.v_lo_mps[k - 1], c.grade[k - 1], 1.0, c.s_m[k] - c.s_m[k - 1]))
+            .unwrap_or(f64::INFINITY);
+        if c.v_lo_mps[k] > r + 1e-6 || c.v_lo_mps[k] > rise {
+            let to = (r - REACH_MARGIN_MPS).min(rise).max(0.0).min(c.v_lo_mps[k]);
+            capped.push((k, k, c.v_lo_mps[k] - to, format!(
+                "v_lo capped from {:.2} to {:.2} km/h: the fastest the truck reaches here at full power from v_hi is {:.2} km/h (grade {:.2} %)",
+                mps_to_kmh(c.v_lo_mps[k]),
+                mps_to_kmh(to),
+                mps_to_kmh(r),
+                100.0 * c.grade[k]
+            )));
+            c.v_lo_mps[k] = to;
+        }
+    }
+    merge_issues(IssueKind::LowerCapped, &c.s_m, capped, 1)
 }
 
 /// Collects failures (from index, to index, shortfall, detail) into issues: a failure joins the
@@ -991,6 +1054,76 @@ mod tests {
         assert!((b.drops[0].rates.a_hi_mps2 - 0.8).abs() < 1e-12);
     }
 
+    /// Full power from v_lo[k] reaches v_lo[k + 1] on every step of `range` (and the one after).
+    fn followable(c: &Corridor, f: &ForceModel, range: std::ops::RangeInclusive<usize>) -> bool {
+        range.clone().chain([range.end() + 1]).filter(|&k| k + 1 < c.len()).all(|k| accelerate_step(f, c.v_lo_mps[k], c.grade[k], 1.0, c.s_m[k + 1] - c.s_m[k]) >= c.v_lo_mps[k + 1] - 1e-9)
+    }
+
+    #[test]
+    fn a_lower_bound_no_run_up_reaches_is_capped_and_one_a_run_up_reaches_is_kept() {
+        use crate::energy_dp::{self, EnergyDpSettings};
+        use crate::pmp::Beta;
+        let f = ForceModel::default();
+        let dp = |c: &Corridor| {
+            let st = EnergyDpSettings { dv_mps: 0.05, ..EnergyDpSettings::new(Beta::Constant(f.beta_for_speed(kmh(80.0))), false) };
+            energy_dp::solve(c, &f, &st).unwrap().status
+        };
+        // 80 km/h (v∆ = 4: 76–84 km/h) up 1 km of 6 %: from 84 km/h full power ends it far below 76
+        let long = build_corridor(&cycle("0,80,0,0\n2000,80,6,0\n3000,80,0,0\n5000,80,0,0\n"), &table(&[]), &f, &CorridorSettings::default()).unwrap().corridor;
+        let reach = reachable_speed(&long, &f);
+        let mut c = long.clone();
+        let capped = cap_lower_bound_to_reach(&mut c, &f);
+        assert_eq!(capped.len(), 1, "{capped:?}");
+        assert_eq!(capped[0].kind, IssueKind::LowerCapped);
+        let (a, b) = (capped[0].s_from_m as usize, capped[0].s_to_m as usize);
+        assert!(a > 2000 && a < 3000 && b > 3000, "{capped:?}");
+        for k in 0..c.len() {
+            if (a..=b).contains(&k) {
+                assert!(c.v_lo_mps[k] < long.v_lo_mps[k] && c.v_lo_mps[k] <= reach[k] - REACH_MARGIN_MPS + 1e-12, "at {k} m");
+            } else {
+                assert_eq!(c.v_lo_mps[k], long.v_lo_mps[k], "at {k} m");
+            }
+        }
+        // the capped bound rises back onto v_r − v∆ at full power, without a step
+        assert!(followable(&c, &f, a..=b));
+        assert!(capped[0].worst_shortfall_mps > kmh(10.0), "{capped:?}");
+        // the direct reference finds no trajectory in the corridor as built, and one capped
+        assert!(matches!(dp(&long), crate::pmp::Status::Infeasible { .. }), "{:?}", dp(&long));
+        assert_eq!(dp(&c), crate::pmp::Status::Solved);
+        // 100 m of 6 %: full power from v_lo cannot hold it (reported), a run-up from 84 km/h can
+        let short = build_corridor(&cycle("0,80,0,0\n2000,80,6,0\n2100,80,0,0\n4000,80,0,0\n"), &table(&[]), &f, &CorridorSettings::default()).unwrap();
+        assert!(short.issues.iter().any(|i| i.kind == IssueKind::LowerNotFollowable), "{:?}", short.issues);
+        let mut c = short.corridor.clone();
+        assert!(cap_lower_bound_to_reach(&mut c, &f).is_empty());
+        assert_eq!(c, short.corridor);
+        assert_eq!(dp(&c), crate::pmp::Status::Solved);
+    }
+
+    /// Urban Delivery's chapter 4 corridors have climbs a run-up takes (the benchmark's at
+    /// 24 850 m is reported not followable from v_lo) and none it cannot: capping leaves them as
+    /// built. Long Haul's (4, 1) asks 81 km/h up its 4.8 % climb: capped there alone.
+    #[test]
+    fn capping_leaves_urban_delivery_as_built_and_lowers_long_haul_on_its_long_climb() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().join("sample-data/cycles/vecto");
+        let f = crate::vehicle::Vehicle::load("thesis-ch4").unwrap().force;
+        let t = crate::stats::sample_decel_table();
+        let built = |name: &str, dv: f64, ns: f64| build_corridor(&ReferenceCycle::from_vdri_file(&root.join(format!("{name}.vdri"))).unwrap(), &t, &f, &CorridorSettings::chapter4(dv, ns).unwrap()).unwrap();
+        for (dv, ns) in [(1.0, 0.5), (4.0, 1.0), (6.0, 2.0)] {
+            let b = built("UrbanDelivery", dv, ns);
+            let mut c = b.corridor.clone();
+            assert!(cap_lower_bound_to_reach(&mut c, &f).is_empty(), "({dv}, {ns})");
+            assert_eq!(c, b.corridor);
+        }
+        let b = built("LongHaul", 4.0, 1.0);
+        let mut c = b.corridor.clone();
+        let capped = cap_lower_bound_to_reach(&mut c, &f);
+        assert_eq!(capped.len(), 1, "{capped:?}");
+        let i = &capped[0];
+        assert!(i.s_from_m > 10_800.0 && i.s_from_m < 11_500.0 && i.s_to_m > 15_000.0 && i.s_to_m < 16_000.0, "{i:?}");
+        assert!(i.worst_shortfall_mps > kmh(15.0) && i.worst_shortfall_mps < kmh(25.0), "{i:?}");
+        assert!(followable(&c, &f, ((i.s_from_m - c.s_m[0]) as usize)..=((i.s_to_m - c.s_m[0]) as usize)));
+    }
+
     #[test]
     fn inconsistent_and_unfollowable_corridors_are_reported() {
         // a 5 km/h section with a 10 km/h stop speed and v∆ = 1: v_lo > v_hi there
@@ -1058,7 +1191,7 @@ mod tests {
                 let stalls: Vec<_> = b.issues.iter().filter(|i| i.kind == IssueKind::AccelerationStalls).collect();
                 for i in &b.issues {
                     match i.kind {
-                        IssueKind::LowerRepaired | IssueKind::AccelerationStalls => {}
+                        IssueKind::LowerRepaired | IssueKind::LowerCapped | IssueKind::AccelerationStalls => {}
                         IssueKind::LowerNotFollowable => assert!(
                             stalls.iter().any(|s| i.s_from_m >= s.s_from_m - st.ds_m && i.s_to_m <= s.s_to_m + 50.0 * st.ds_m),
                             "{name}: {i:?}"

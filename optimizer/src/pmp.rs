@@ -3291,7 +3291,8 @@ pub(crate) mod urban {
     }
 
     /// Debug harness: PMP against the DP per section on Urban Delivery (env CYCLE = another
-    /// VECTO cycle's name, DV, NS, VS km/h, REGEN, BENCH, FIRST/LAST sections, DPDV,
+    /// VECTO cycle's name, CAP=1: v_lo capped at the reachable speed, DV, NS, VS km/h, REGEN,
+    /// BENCH, FIRST/LAST sections, DPDV,
     /// DUMP=file.csv, PMP_TRACE, STEEP=1: only list the intervals where holding K_u needs more
     /// braking than F_b,max):
     /// `cargo test -p corridor-optimizer --lib urban::debug_sections -- --ignored --nocapture`.
@@ -3305,7 +3306,13 @@ pub(crate) mod urban {
         let vs: f64 = std::env::var("VS").ok().and_then(|x| x.parse().ok()).unwrap_or(35.0);
         let regen = std::env::var("REGEN").is_ok();
         let name = std::env::var("CYCLE").unwrap_or_else(|_| "UrbanDelivery".into());
-        let (c, force) = cycle_corridor(&name, dv, ns);
+        let (mut c, force) = cycle_corridor(&name, dv, ns);
+        if std::env::var("CAP").is_ok() {
+            // CAP=1: v_lo capped at the fastest reachable speed (as `corridor optimize pmp`)
+            for i in crate::corridor::cap_lower_bound_to_reach(&mut c, &force) {
+                println!("CAP {:.0}-{:.0} m: {}", i.s_from_m, i.s_to_m, i.detail);
+            }
+        }
         let c = match (std::env::var("FIRST").ok().and_then(|x| x.parse().ok()), std::env::var("LAST").ok().and_then(|x| x.parse().ok())) {
             (Some(a), Some(b)) => c.sections(a, b),
             _ => c,
@@ -3330,7 +3337,7 @@ pub(crate) mod urban {
         }
         let p = pmp::solve(&c, &force, &st).unwrap();
         let tp = t0.elapsed().as_secs_f64();
-        let cache = format!("/tmp/pmp-dpcache-{name}-{dv}-{ns}-{vs}-{regen}-{}-{:?}-{:?}-{}.txt", std::env::var("BENCH").is_ok(), std::env::var("FIRST").ok(), std::env::var("LAST").ok(), std::env::var("DPDV").unwrap_or_default());
+        let cache = format!("/tmp/pmp-dpcache-{name}-{dv}-{ns}-{vs}-{regen}-{}-{}-{:?}-{:?}-{}.txt", std::env::var("CAP").is_ok(), std::env::var("BENCH").is_ok(), std::env::var("FIRST").ok(), std::env::var("LAST").ok(), std::env::var("DPDV").unwrap_or_default());
         let dpdv: f64 = std::env::var("DPDV").ok().and_then(|x| x.parse().ok()).unwrap_or(0.01);
         // DPCACHE=1 keeps the DP's K(s) in /tmp between runs of this harness
         let use_cache = std::env::var("DPCACHE").is_ok();

@@ -8,6 +8,13 @@
 //! braking, β is swept until the trip time brackets the benchmark's, and energy and losses are
 //! interpolated linearly to the benchmark's trip time (figure 4.2).
 //!
+//! Every corridor's lower bound is first capped 0.1 km/h under the fastest speed the truck can
+//! reach there (full power from v_hi, [`corridor_optimizer::corridor::cap_lower_bound_to_reach`])
+//! where it lies above it: on a climb no run-up can take, the corridor of chapter 3 asks what
+//! the truck cannot do and neither the PMP nor the direct reference has a feasible trajectory.
+//! Urban Delivery's corridors are unchanged by it; Long Haul's and Regional Delivery's
+//! benchmark corridor are not. `--keep-lower-bound` switches it off.
+//!
 //! Outputs under `--out DIR`:
 //! * `savings.parquet` (table `pmp_savings`) and `savings.md`: one row per corridor and mode,
 //!   plus the benchmark row; energy in, regenerated, net, trip time, β, savings %, losses by
@@ -57,6 +64,15 @@ pub struct Args {
     /// Largest integration step of the PMP ODEs, m.
     #[arg(long, default_value_t = 0.5)]
     pub h_max_m: f64,
+    /// Keep every corridor's lower bound as built even where the truck cannot reach it at all.
+    /// By default v_lo is capped 0.1 km/h under the fastest speed full power from v_hi reaches
+    /// wherever it lies above it (a climb too long for any run-up: VECTO Long Haul's 4.8 % climb
+    /// asks 81 km/h of a truck that gets down to 61.5 km/h), and each capped stretch is reported
+    /// on stderr, in `savings.md` and in the files' metadata; climbs a run-up can take are never
+    /// touched (Urban Delivery's corridors are unchanged). Kept, such a corridor has no feasible
+    /// trajectory and its sections end `approximate`.
+    #[arg(long)]
+    pub keep_lower_bound: bool,
 }
 
 /// Parses `dv=1,2:nsigma=0.5,1` into the list of (dv_kmh, nsigma).
@@ -508,7 +524,12 @@ pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
     if args.sweep < 3 {
         bail!("--sweep must be at least 3, got {}", args.sweep);
     }
-    let (cycle_name, force, bench, corridors) = load_inputs(&args, &grid)?;
+    let (cycle_name, force, bench, corridors, caps) = load_inputs(&args, &grid)?;
+    if !g.quiet {
+        for c in &caps {
+            eprintln!("note: {c}");
+        }
+    }
     let modes: Vec<bool> = if args.regen { vec![false, true] } else { vec![false] };
     let total = 1 + corridors.len() * modes.len();
     let pb = if g.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(total as u64) };
@@ -527,8 +548,20 @@ pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
         "sweep": args.sweep,
         "h_max_m": args.h_max_m,
         "benchmark": {"dv_kmh": 1.0, "nsigma": 0.5, "beta": "per subsection from v_ref (4.14)"},
+        "lower_bound": if args.keep_lower_bound { "as built" } else { "capped 0.1 km/h under the fastest reachable speed where it lies above it" },
+        "lower_bound_capped": caps,
     });
     write_outputs(&args.out, &rows, &force, &cycle_name, &settings)?;
+    if !caps.is_empty() {
+        let md = args.out.join("savings.md");
+        let mut text = std::fs::read_to_string(&md).with_context(|| format!("reading {}", md.display()))?;
+        text += "\n## Lower bounds capped to what the truck reaches\n\n";
+        text += "Where full power from v_hi cannot hold v_lo (no run-up suffices), v_lo was capped 0.1 km/h under the fastest reachable speed (`--keep-lower-bound` keeps it):\n\n";
+        for c in &caps {
+            text += &format!("- {c}\n");
+        }
+        crate::io::write_text(&md, &text)?;
+    }
     if !g.quiet {
         eprintln!("wrote {} ({} corridors)", args.out.display(), rows.len());
     }
@@ -536,20 +569,41 @@ pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
     Ok(if all_solved { 0 } else { 3 })
 }
 
-/// Reads the cycle, statistics and vehicle and builds the benchmark and the grid's corridors.
-fn load_inputs(args: &Args, grid: &[(f64, f64)]) -> anyhow::Result<(String, ForceModel, Corridor, Vec<(f64, f64, Corridor)>)> {
-    use corridor_optimizer::corridor::{CorridorSettings, build_corridor};
+/// The benchmark and the grid's corridors, and one line per corridor whose lower bound was
+/// capped ([`corridor_optimizer::corridor::cap_lower_bound_to_reach`]).
+type Inputs = (String, ForceModel, Corridor, Vec<(f64, f64, Corridor)>, Vec<String>);
+
+/// Reads the cycle, statistics and vehicle and builds the benchmark and the grid's corridors,
+/// capping each lower bound at the reachable speed unless `--keep-lower-bound`.
+fn load_inputs(args: &Args, grid: &[(f64, f64)]) -> anyhow::Result<Inputs> {
+    use corridor_optimizer::corridor::{CorridorSettings, build_corridor, cap_lower_bound_to_reach};
     let cycle = super::read_cycle(&args.cycle)?;
     let stats = super::read_stats(&args.stats)?;
     let vehicle = super::load_vehicle(&args.vehicle)?;
     let force = vehicle.force.clone();
-    let build = |dv: f64, ns: f64| -> anyhow::Result<Corridor> {
+    let mut caps = Vec::new();
+    let mut build = |dv: f64, ns: f64| -> anyhow::Result<Corridor> {
         let st = CorridorSettings::chapter4(dv, ns)?;
-        Ok(build_corridor(&cycle, &stats, &force, &st).with_context(|| format!("building corridor ({dv} km/h, {ns})"))?.corridor)
+        let mut c = build_corridor(&cycle, &stats, &force, &st).with_context(|| format!("building corridor ({dv} km/h, {ns})"))?.corridor;
+        if !args.keep_lower_bound {
+            let capped = cap_lower_bound_to_reach(&mut c, &force);
+            if !capped.is_empty() {
+                let worst = capped.iter().max_by(|a, b| a.worst_shortfall_mps.total_cmp(&b.worst_shortfall_mps)).unwrap();
+                let stretches = capped.iter().map(|i| format!("{:.0}–{:.0} m", i.s_from_m, i.s_to_m)).collect::<Vec<_>>().join(", ");
+                caps.push(format!(
+                    "corridor ({dv} km/h, {ns}): v_lo capped on {} stretch(es) ({stretches}), by up to {:.2} km/h at {:.0} m ({})",
+                    capped.len(),
+                    3.6 * worst.worst_shortfall_mps,
+                    worst.worst_s_m,
+                    worst.detail
+                ));
+            }
+        }
+        Ok(c)
     };
     let bench = build(1.0, 0.5)?;
     let corridors = grid.iter().map(|&(d, n)| Ok((d, n, build(d, n)?))).collect::<anyhow::Result<Vec<_>>>()?;
-    Ok((cycle.name.clone(), force, bench, corridors))
+    Ok((cycle.name.clone(), force, bench, corridors, caps))
 }
 
 #[cfg(test)]
