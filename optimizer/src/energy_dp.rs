@@ -273,6 +273,27 @@ pub(crate) mod tests {
         assert!(dt < 0.002, "{what}: time PMP {} vs DP {} ({:.3} %)", p.totals.trip_time_s, d.totals.trip_time_s, 100.0 * dt);
     }
 
+    /// A motorway climb of 3.5 % over 1 km at v_r = 80 km/h (76–84 km/h) with β of 60 km/h, so
+    /// that the truck rides K_l before it: full power cannot hold 76 km/h there (11.9 kN against
+    /// 11.8 kN), and the run-up that can — full power from K_l on the flat up towards K_u and on
+    /// up the climb — is longer than the 800 m of a link (VECTO Long Haul at 16.9–17.7 km:
+    /// 830 m). With run-ups cut at 800 m the PMP was 0.21 % above the DP here in energy and
+    /// 0.34 % faster (on Long Haul it held K_l for the last 20 m of the climb with 97 N more
+    /// traction than the truck has); run-ups may now run 5 km, and a feasible linking beats an
+    /// infeasible one whatever its cost (4.12).
+    #[test]
+    fn a_run_up_longer_than_a_link_takes_a_long_climb_within_the_truck_s_traction() {
+        let f = ForceModel::default();
+        let c = corridor(5000.0, 2.0, 80.0 / 3.6, 4.0 / 3.6, 1.0, 0.5, |s| if (2000.0..3000.0).contains(&s) { 0.035 } else { 0.0 });
+        let (p, d) = compare(&c, Beta::Constant(f.beta_for_speed(60.0 / 3.6)), false);
+        assert_eq!(d.status, Status::Solved);
+        // (the tolerance the PMP's linking allows on F_t,max: 11.8 N at 76 km/h)
+        let tol = pmp::LOWER_TOL * f.max_tractive_force(f.kinetic_energy(76.0 / 3.6));
+        assert!(p.totals.max_traction_excess_n < tol, "traction {} N beyond F_t,max", p.totals.max_traction_excess_n);
+        let (de, dt) = p.rel_diff(&d);
+        assert!(de.abs() < 0.005 && dt.abs() < 0.002, "energy {:+.3} %, time {:+.3} %", 100.0 * de, 100.0 * dt);
+    }
+
     #[test]
     fn dp_matches_pmp_on_a_flat_section() {
         let f = ForceModel::default();

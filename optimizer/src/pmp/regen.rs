@@ -1293,7 +1293,7 @@ const EXCESS_PENALTY: f64 = 1e3;
 
 /// How far point w of `t` (and the interval after it) is from feasible: K below K_l (J) plus
 /// traction beyond F_t,max on the interval (N), each beyond its tolerance; 0 when feasible.
-fn feasibility_gap(sec: &Section, t: &[f64], w: usize) -> f64 {
+pub(super) fn feasibility_gap(sec: &Section, t: &[f64], w: usize) -> f64 {
     // LOWER_TOL: the builder's and the DP's tolerance for the corridor builder's own full-power
     // integration of K_l (launches ride it)
     let below = (sec.path.k_lo[w] * (1.0 - LOWER_TOL) - 1.0 - t[w]).max(0.0);
@@ -1475,14 +1475,19 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         // anchor early, where ψ under the old β rises above 1, and coasts where ψ has fallen
         // back to 1 under the new β; a run-up that starts at the step arrives there with ψ
         // below 1)
-        let last_bad = if we % RUNUP_STRIDE == 0 { (we + 1..n).take_while(|&w| within(w)).filter(|&w| infeasible(t, w)).last() } else { None };
+        // (a run-up of up to HOLD_COAST_M: a motorway climb that full power takes from K_l
+        // over more than MAX_LINK_M, VECTO Long Haul at 16.9–17.7 km: 830 m; only starts within
+        // that distance before an infeasible point try one)
+        let runup_m = HOLD_COAST_M;
+        let within_runup = |w: usize| sec.s(w) - sec.s(we) <= runup_m;
+        let last_bad = if we % RUNUP_STRIDE == 0 { (we + 1..n).take_while(|&w| within_runup(w)).filter(|&w| infeasible(t, w)).last() } else { None };
         let step_up = step.filter(|&x| p[x] > p[x - 1] && sec.s(x) - sec.s(we) <= STEP_RUNUP_M).map(|x| x - 1);
         if let Some(after) = last_bad.max(step_up) {
             let (mut k, mut c, mut w) = (t[we], 0.0, we);
             let mut path: Vec<f64> = Vec::new();
             let mut tries: Vec<(usize, f64)> = Vec::new(); // (coasting point, gain)
             let mut heads: Vec<(f64, f64)> = Vec::new(); // (k, c) at each w after we
-            while w + 1 < n && within(w + 1) {
+            while w + 1 < n && within_runup(w + 1) {
                 let kn = integrate(sec, w, k, false, full).min(sec.path.k_hi[w + 1]);
                 if kn <= t[w + 1] || kn < link_floor(sec, w + 1) {
                     break;
@@ -1493,7 +1498,7 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                 k = kn;
                 w += 1;
                 if w > after && w % RUNUP_STRIDE == 0 {
-                    let (_, end, cc, closed) = follow(t, we, w, k, 1.0, &coast, None);
+                    let (_, end, cc, closed) = follow_within(t, we, w, k, 1.0, &coast, None, runup_m);
                     if closed {
                         tries.push((w, pre[end] - pre[we] - c - cc));
                     }
@@ -1504,7 +1509,7 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                 let lo_w = w0.saturating_sub(RUNUP_STRIDE - 1).max(after + 1).max(we + 1);
                 for wc in lo_w..(w0 + RUNUP_STRIDE).min(we + 1 + heads.len()) {
                     let (kc, c) = heads[wc - we - 1];
-                    let (tail, end, cc, closed) = follow(t, we, wc, kc, 1.0, &coast, None);
+                    let (tail, end, cc, closed) = follow_within(t, we, wc, kc, 1.0, &coast, None, runup_m);
                     if closed {
                         offer(pre[end] - pre[we] - c - cc, path[..wc - we].iter().chain(&tail).copied().collect());
                     }
