@@ -1475,10 +1475,11 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         // anchor early, where ψ under the old β rises above 1, and coasts where ψ has fallen
         // back to 1 under the new β; a run-up that starts at the step arrives there with ψ
         // below 1)
-        // (a run-up of up to HOLD_COAST_M: a motorway climb that full power takes from K_l
-        // over more than MAX_LINK_M, VECTO Long Haul at 16.9–17.7 km: 830 m; only starts within
-        // that distance before an infeasible point try one)
-        let runup_m = HOLD_COAST_M;
+        // (wide: a run-up of up to HOLD_COAST_M, a motorway climb that full power takes from
+        // K_l over more than MAX_LINK_M, VECTO Long Haul at 16.9–17.7 km: 830 m; only in the
+        // wide linking of a section left open, as every start within 5 km of an infeasible
+        // point of the builder's trajectory tries one: 2–3 times the study's time otherwise)
+        let runup_m = if wide { HOLD_COAST_M } else { MAX_LINK_M };
         let within_runup = |w: usize| sec.s(w) - sec.s(we) <= runup_m;
         let last_bad = if we % RUNUP_STRIDE == 0 { (we + 1..n).take_while(|&w| within_runup(w)).filter(|&w| infeasible(t, w)).last() } else { None };
         let step_up = step.filter(|&x| p[x] > p[x - 1] && sec.s(x) - sec.s(we) <= STEP_RUNUP_M).map(|x| x - 1);
