@@ -122,6 +122,7 @@ fn pmp_study_short_urban_delivery() {
         out: out.clone(),
         sweep: 4,
         h_max_m: 1.0,
+        keep_lower_bound: false,
     };
     let code = run(args, &Global { quiet: true }).expect("optimize pmp runs");
     let df = corridor_pipeline::io::read_parquet(&out.join("savings.parquet")).unwrap();
