@@ -675,14 +675,14 @@ pub fn reachable_speed(c: &Corridor, force: &ForceModel) -> Vec<f64> {
 pub fn cap_lower_bound_to_reach(c: &mut Corridor, force: &ForceModel) -> Vec<CorridorIssue> {
     let reach = reachable_speed(c, force);
     let mut capped = Vec::new();
+    let mut after_cap = false;
     for k in 0..c.len() {
         let r = reach[k];
         // past a capped point the bound rises back at full power from the capped one (the
         // margin would otherwise make it step up by 0.1 km/h in one grid step)
-        let rise = (k > 0 && capped.last().is_some_and(|x: &(usize, usize, f64, String)| x.0 == k - 1))
-            .then(|| accelerate_step(force, c.v_lo_mps[k - 1], c.grade[k - 1], 1.0, c.s_m[k] - c.s_m[k - 1]))
-            .unwrap_or(f64::INFINITY);
-        if c.v_lo_mps[k] > r + 1e-6 || c.v_lo_mps[k] > rise {
+        let rise = if after_cap { accelerate_step(force, c.v_lo_mps[k - 1], c.grade[k - 1], 1.0, c.s_m[k] - c.s_m[k - 1]) } else { f64::INFINITY };
+        after_cap = c.v_lo_mps[k] > r + 1e-6 || c.v_lo_mps[k] > rise;
+        if after_cap {
             let to = (r - REACH_MARGIN_MPS).min(rise).max(0.0).min(c.v_lo_mps[k]);
             capped.push((k, k, c.v_lo_mps[k] - to, format!(
                 "v_lo capped from {:.2} to {:.2} km/h: the fastest the truck reaches here at full power from v_hi is {:.2} km/h (grade {:.2} %)",

@@ -1829,7 +1829,7 @@ pub fn solve(corridor: &Corridor, force: &ForceModel, settings: &PmpSettings) ->
             // (a feasible trajectory beats one that is not, whatever (4.12) says: traction
             // beyond F_t,max is energy the truck does not have — a run-up that ends 20 m short
             // of a motorway climb's top costs less than the one that reaches it)
-            let feasible = |b: &Built| (0..sec.n()).all(|w| regen::feasibility_gap(&sec, &b.k, w) == 0.0);
+            let feasible = |b: &Built| regen::first_infeasible(&sec, &b.k).is_none();
             let (fa, fb) = (feasible(&alt), feasible(&built));
             let cheaper = matches!(alt.status, SectionStatus::Approximate { .. }) && matches!(built.status, SectionStatus::Approximate { .. }) && ca < cb && fa >= fb;
             if closes || cheaper || (fa && !fb) {

@@ -166,7 +166,7 @@ pub(super) fn improve(sec: &Section, b: &mut Built, wide: bool) -> bool {
     // (a builder's `solved` that fails the necessary conditions is not kept as it is)
     let clipped = t.iter().zip(&b.k).any(|(a, c)| a != c);
     // (nor one whose K jumps: a step of K_s between subsections the builder took in one interval)
-    let trusted = b.status == SectionStatus::Solved && verify(sec, b).is_none() && (0..n).all(|w| feasibility_gap(sec, &b.k, w) == 0.0);
+    let trusted = b.status == SectionStatus::Solved && verify(sec, b).is_none() && first_infeasible(sec, &b.k).is_none();
     if trusted && !clipped {
         return false;
     }
@@ -192,7 +192,7 @@ pub(super) fn improve(sec: &Section, b: &mut Built, wide: bool) -> bool {
             }
         }
         // what the links could not make feasible stays reported (as the builder reports it)
-        if let Some(w) = (0..n).find(|&w| feasibility_gap(sec, &b.k, w) > 0.0) {
+        if let Some(w) = first_infeasible(sec, &b.k) {
             note(b, SectionStatus::Approximate { at_s_m: sec.s(w), residual: -1.0 });
         }
         if let Some((res, w)) = reconstruct_psi(sec, b, lo.saturating_sub(1), hi) {
@@ -217,7 +217,7 @@ pub(super) fn close_psi(sec: &Section, b: &mut Built) {
     // when full power there keeps within the tolerances (K_l built by full power)
     let open = match b.status {
         SectionStatus::Solved => true,
-        SectionStatus::Approximate { residual, .. } => residual != -1.0 || (0..n).all(|w| feasibility_gap(sec, &b.k, w) == 0.0),
+        SectionStatus::Approximate { residual, .. } => residual != -1.0 || first_infeasible(sec, &b.k).is_none(),
         SectionStatus::Infeasible { .. } => false,
     };
     if !open {
@@ -243,7 +243,7 @@ pub(super) fn close_psi(sec: &Section, b: &mut Built) {
     }
     if b.status == SectionStatus::Solved {
         // (a K that jumps, or falls below K_l, is no solution whatever its ψ)
-        if let Some(w) = (0..n).find(|&w| feasibility_gap(sec, &b.k, w) > 0.0) {
+        if let Some(w) = first_infeasible(sec, &b.k) {
             b.status = SectionStatus::Approximate { at_s_m: sec.s(w), residual: -1.0 };
         } else if let Some((residual, w)) = verify(sec, b) {
             // a rebuild that closes only within its slack of half an interval (an exit that a
@@ -560,7 +560,7 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
     hold_arcs(&mut out, &arcs);
     let rec = reconstruct_psi(sec, &mut out, 0, n - 1);
     let closes = rec.is_none();
-    let feasible = (0..n).all(|w| feasibility_gap(sec, &out.k, w) == 0.0);
+    let feasible = first_infeasible(sec, &out.k).is_none();
     if cfg!(test) && std::env::var("PMP_TRACE").is_ok() {
         eprintln!("refine_exits: result {:?} feasible {feasible} cost {:+.1} J", rec.map(|(r, w)| (r, sec.s(w))), total(&out.k) - c0);
         if let Some((_, w0)) = rec {
@@ -1293,7 +1293,7 @@ const EXCESS_PENALTY: f64 = 1e3;
 
 /// How far point w of `t` (and the interval after it) is from feasible: K below K_l (J) plus
 /// traction beyond F_t,max on the interval (N), each beyond its tolerance; 0 when feasible.
-pub(super) fn feasibility_gap(sec: &Section, t: &[f64], w: usize) -> f64 {
+fn feasibility_gap(sec: &Section, t: &[f64], w: usize) -> f64 {
     // LOWER_TOL: the builder's and the DP's tolerance for the corridor builder's own full-power
     // integration of K_l (launches ride it)
     let below = (sec.path.k_lo[w] * (1.0 - LOWER_TOL) - 1.0 - t[w]).max(0.0);
@@ -1305,6 +1305,12 @@ pub(super) fn feasibility_gap(sec: &Section, t: &[f64], w: usize) -> f64 {
         0.0
     };
     below + excess
+}
+
+/// The first point of `t` that is not feasible ([`feasibility_gap`] > 0), `None` when K stays
+/// above K_l and within F_t,max everywhere.
+pub(super) fn first_infeasible(sec: &Section, t: &[f64]) -> Option<usize> {
+    (0..sec.n()).find(|&w| feasibility_gap(sec, t, w) > 0.0)
 }
 
 /// What an arc of [`local_links`] holds once it reaches it.
@@ -1478,7 +1484,7 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         // (wide: a run-up of up to HOLD_COAST_M, a motorway climb that full power takes from
         // K_l over more than MAX_LINK_M, VECTO Long Haul at 16.9–17.7 km: 830 m; only in the
         // wide linking of a section left open, as every start within 5 km of an infeasible
-        // point of the builder's trajectory tries one: 2–3 times the study's time otherwise)
+        // point of the builder's trajectory tries one: 2.2 times the study's CPU time otherwise)
         let runup_m = if wide { HOLD_COAST_M } else { MAX_LINK_M };
         let within_runup = |w: usize| sec.s(w) - sec.s(we) <= runup_m;
         let last_bad = if we % RUNUP_STRIDE == 0 { (we + 1..n).take_while(|&w| within_runup(w)).filter(|&w| infeasible(t, w)).last() } else { None };

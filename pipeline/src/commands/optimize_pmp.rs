@@ -29,7 +29,7 @@
 //!   `fig_4_5_section.svg` (speeds of one section for a few corridors with their bounds).
 
 use anyhow::{Context, bail};
-use corridor_optimizer::corridor::Corridor;
+use corridor_optimizer::corridor::{Corridor, REACH_MARGIN_MPS};
 use corridor_optimizer::force::ForceModel;
 use corridor_optimizer::pmp::{self, Beta, PmpSettings, PmpSolution};
 use polars::prelude::*;
@@ -495,7 +495,7 @@ pub fn fig_4_5(rows: &[StudyRow], regen: bool, pick: &[(f64, f64)]) -> Option<St
 }
 
 /// Writes every output of the study.
-pub fn write_outputs(out: &Path, rows: &[StudyRow], force: &ForceModel, cycle_name: &str, settings: &serde_json::Value) -> anyhow::Result<()> {
+pub fn write_outputs(out: &Path, rows: &[StudyRow], force: &ForceModel, cycle_name: &str, settings: &serde_json::Value, caps: &[String]) -> anyhow::Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     for r in rows {
         let dir = if r.benchmark { out.join("benchmark") } else { out.join(dir_name(r.dv_kmh, r.nsigma, r.regen)) };
@@ -506,7 +506,18 @@ pub fn write_outputs(out: &Path, rows: &[StudyRow], force: &ForceModel, cycle_na
     }
     let mut df = savings_frame(rows, force)?;
     crate::io::write_parquet(&out.join("savings.parquet"), &mut df, &metadata(&corridor_schemas::PMP_SAVINGS, settings))?;
-    crate::io::write_text(&out.join("savings.md"), &savings_markdown(rows, force, cycle_name))?;
+    let mut md = savings_markdown(rows, force, cycle_name);
+    if !caps.is_empty() {
+        md += "\n## Lower bounds capped to what the truck reaches\n\n";
+        md += &format!(
+            "Where full power from v_hi cannot hold v_lo (no run-up suffices), v_lo was capped {:.1} km/h under the fastest reachable speed (`--keep-lower-bound` keeps it):\n\n",
+            corridor_optimizer::mps_to_kmh(REACH_MARGIN_MPS)
+        );
+        for c in caps {
+            md += &format!("- {c}\n");
+        }
+    }
+    crate::io::write_text(&out.join("savings.md"), &md)?;
     crate::io::write_text(&out.join("fig_4_2_energy_vs_time.svg"), &fig_4_2(rows))?;
     let pick = [(1.0, 0.5), (6.0, 0.5), (1.0, 2.0)];
     if let Some(svg) = fig_4_5(rows, false, &pick) {
@@ -548,20 +559,10 @@ pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
         "sweep": args.sweep,
         "h_max_m": args.h_max_m,
         "benchmark": {"dv_kmh": 1.0, "nsigma": 0.5, "beta": "per subsection from v_ref (4.14)"},
-        "lower_bound": if args.keep_lower_bound { "as built" } else { "capped 0.1 km/h under the fastest reachable speed where it lies above it" },
+        "lower_bound": if args.keep_lower_bound { "as built".to_string() } else { format!("capped {:.1} km/h under the fastest reachable speed where it lies above it", corridor_optimizer::mps_to_kmh(REACH_MARGIN_MPS)) },
         "lower_bound_capped": caps,
     });
-    write_outputs(&args.out, &rows, &force, &cycle_name, &settings)?;
-    if !caps.is_empty() {
-        let md = args.out.join("savings.md");
-        let mut text = std::fs::read_to_string(&md).with_context(|| format!("reading {}", md.display()))?;
-        text += "\n## Lower bounds capped to what the truck reaches\n\n";
-        text += "Where full power from v_hi cannot hold v_lo (no run-up suffices), v_lo was capped 0.1 km/h under the fastest reachable speed (`--keep-lower-bound` keeps it):\n\n";
-        for c in &caps {
-            text += &format!("- {c}\n");
-        }
-        crate::io::write_text(&md, &text)?;
-    }
+    write_outputs(&args.out, &rows, &force, &cycle_name, &settings, &caps)?;
     if !g.quiet {
         eprintln!("wrote {} ({} corridors)", args.out.display(), rows.len());
     }
@@ -593,7 +594,7 @@ fn load_inputs(args: &Args, grid: &[(f64, f64)]) -> anyhow::Result<Inputs> {
                 caps.push(format!(
                     "corridor ({dv} km/h, {ns}): v_lo capped on {} stretch(es) ({stretches}), by up to {:.2} km/h at {:.0} m ({})",
                     capped.len(),
-                    3.6 * worst.worst_shortfall_mps,
+                    corridor_optimizer::mps_to_kmh(worst.worst_shortfall_mps),
                     worst.worst_s_m,
                     worst.detail
                 ));
