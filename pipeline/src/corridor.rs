@@ -193,6 +193,35 @@ pub fn describe_build(b: &CorridorBuild) -> Vec<String> {
     out
 }
 
+/// Caps a corridor's lower bound at the reachable speed
+/// ([`corridor_optimizer::corridor::cap_lower_bound_to_reach`]) and describes what it did in
+/// one line (`None` where nothing was capped): `label` names the corridor, e.g. `corridor (4
+/// km/h, 1)`. The optimisers call this before solving unless asked to keep the bound as built.
+pub fn cap_lower_bound(c: &mut Corridor, force: &corridor_optimizer::force::ForceModel, label: &str) -> Option<String> {
+    let capped = corridor_optimizer::corridor::cap_lower_bound_to_reach(c, force);
+    let worst = capped.iter().max_by(|a, b| a.worst_shortfall_mps.total_cmp(&b.worst_shortfall_mps))?;
+    let stretches = capped.iter().map(|i| format!("{:.0}–{:.0} m", i.s_from_m, i.s_to_m)).collect::<Vec<_>>().join(", ");
+    Some(format!(
+        "{label}: v_lo capped on {} stretch(es) ({stretches}), by up to {:.2} km/h at {:.0} m ({})",
+        capped.len(),
+        mps_to_kmh(worst.worst_shortfall_mps),
+        worst.worst_s_m,
+        worst.detail
+    ))
+}
+
+/// The metadata value describing how the optimisers treated the lower bound.
+pub fn lower_bound_policy(keep: bool) -> String {
+    if keep {
+        "as built".to_string()
+    } else {
+        format!(
+            "capped {:.1} km/h under the fastest reachable speed where it lies above it",
+            mps_to_kmh(corridor_optimizer::corridor::REACH_MARGIN_MPS)
+        )
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -205,6 +234,31 @@ mod tests {
         assert_eq!(t.get(2, 0).unwrap().count, 26);
         assert!(t.get(7, 3).unwrap().sigma_mps2.is_nan());
         assert!(t.get(10, 5).is_none());
+    }
+
+    /// The optimisers' capping line names the corridor, the stretch and the worst cap, and is
+    /// absent where nothing is capped (a flat road); the policy text follows the margin.
+    #[test]
+    fn capping_is_described_once_per_corridor_and_only_where_it_caps() {
+        use corridor_optimizer::corridor::{CorridorSettings, build_corridor};
+        use corridor_optimizer::cycle::ReferenceCycle;
+        let f = corridor_optimizer::force::ForceModel::default();
+        // a constant 80 km/h without stops has no drops: no statistics needed
+        let t = DecelTable { bin_width_kmh: 5.0, top_kmh: 90.0, bins: vec![] };
+        let built = |text: &str| {
+            let cyc = ReferenceCycle::from_vdri(&format!("<s>,<v>,<grad>,<stop>\n{text}"), "t").unwrap();
+            build_corridor(&cyc, &t, &f, &CorridorSettings::default()).unwrap().corridor
+        };
+        let mut flat = built("0,80,0,0\n3000,80,0,0\n");
+        let before = flat.clone();
+        assert_eq!(cap_lower_bound(&mut flat, &f, "flat"), None);
+        assert_eq!(flat, before);
+        let mut climb = built("0,80,0,0\n1000,80,6,0\n2000,80,0,0\n3500,80,0,0\n");
+        let line = cap_lower_bound(&mut climb, &f, "corridor (4 km/h, 1)").unwrap();
+        assert!(line.starts_with("corridor (4 km/h, 1): v_lo capped on 1 stretch(es) ("), "{line}");
+        assert!(climb.v_lo_mps.iter().zip(&built("0,80,0,0\n1000,80,6,0\n2000,80,0,0\n3500,80,0,0\n").v_lo_mps).any(|(a, b)| a < b));
+        assert_eq!(lower_bound_policy(true), "as built");
+        assert!(lower_bound_policy(false).starts_with("capped 0.1 km/h under"), "{}", lower_bound_policy(false));
     }
 
     #[test]

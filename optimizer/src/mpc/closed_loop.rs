@@ -641,6 +641,36 @@ mod tests {
         assert!(soft.steps[j].command.f_t_n > 0.99 * full, "{:?} vs {full}", soft.steps[j].command);
     }
 
+    /// A climb no run-up takes (1 km of 6 % in a 76–84 km/h corridor; the truck falls far below
+    /// 76 km/h even from 84): as built, the closed loop leaves the corridor there and says so;
+    /// with v_lo capped at the reachable speed (`corridor::cap_lower_bound_to_reach`, what
+    /// `optimize mpc` does by default) it keeps it, at full power up the climb.
+    #[test]
+    fn a_lower_bound_capped_to_the_reachable_speed_is_kept_where_the_one_as_built_cannot_be() {
+        use crate::corridor::{CorridorSettings, build_corridor, cap_lower_bound_to_reach};
+        let m = ForceModel::default();
+        let cycle = crate::cycle::ReferenceCycle::from_vdri("<s>,<v>,<grad>,<stop>\n0,80,0,0\n1000,80,6,0\n2000,80,0,0\n3500,80,0,0\n", "climb").unwrap();
+        let built = build_corridor(&cycle, &crate::stats::sample_decel_table(), &m, &CorridorSettings::default()).unwrap().corridor;
+        let mut capped = built.clone();
+        let issues = cap_lower_bound_to_reach(&mut capped, &m);
+        assert_eq!(issues.len(), 1, "{issues:?}");
+        let st = settings(1000.0, m.beta_for_speed(crate::kmh_to_mps(80.0)), false);
+        let as_built = run_closed_loop(&built, &m, &m, &st, &mut |_, _| {}).unwrap();
+        assert!(as_built.violations.count > 0 && as_built.violations.max_under_kmh > 5.0, "{:?}", as_built.violations);
+        let run = run_closed_loop(&capped, &m, &m, &st, &mut |_, _| {}).unwrap();
+        assert_eq!(run.fallbacks, 0);
+        // capped, the truck never falls under v_lo by more than the tolerance; what is left is
+        // the excursion the QP itself plans and reports (its 20 m model with the tangent power
+        // limit reaches a little less up the climb than the plant, and the cap leaves 0.1 km/h)
+        assert!(run.violations.max_under_kmh < run.violations.tol_kmh, "{:?}", run.violations);
+        assert!(run.violations.max_over_kmh <= run.slack_max_kmh + run.violations.tol_kmh, "{:?}, slack {}", run.violations, run.slack_max_kmh);
+        assert!(run.violations.count <= 1 && run.violations.distance_m < 20.0, "{:?}", run.violations);
+        // up the climb, where the cap bites, the truck is at full power
+        let j = run.s_m.iter().position(|&s| s >= 1500.0).unwrap();
+        let full = m.max_tractive_force(m.kinetic_energy(run.v_mps[j]));
+        assert!(run.steps[j].applied.f_t_n > 0.99 * full, "{:?} vs {full}", run.steps[j].applied);
+    }
+
     #[test]
     fn percentile_is_nearest_rank() {
         let d: Vec<f64> = (1..=100).map(|x| x as f64).collect();

@@ -45,6 +45,12 @@ pub struct Args {
     /// report each repaired stretch [default: off, unfollowable stretches are only reported].
     #[arg(long)]
     pub repair_lower_bound: bool,
+    /// Cap v_lo 0.1 km/h under the fastest speed full power from v_hi reaches, wherever it lies
+    /// above it (a climb too long for any run-up), as `optimize pmp` and `optimize mpc` do by
+    /// default; each capped stretch is a `LowerCapped` issue. Unlike `--repair-lower-bound` it
+    /// leaves every climb a run-up takes as built [default: off, the corridor as built].
+    #[arg(long)]
+    pub cap_lower_bound: bool,
     /// Output directory.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
@@ -96,9 +102,14 @@ pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
     let force = force_model(&args.vehicle)?;
     let cycle = super::read_cycle(&args.cycle)?;
     let stats = super::read_stats(&args.stats)?;
-    let build = build_corridor(&cycle, &stats, &force, &st)?;
+    let mut build = build_corridor(&cycle, &stats, &force, &st)?;
+    if args.cap_lower_bound {
+        let capped = corridor_optimizer::corridor::cap_lower_bound_to_reach(&mut build.corridor, &force);
+        build.issues.extend(capped);
+    }
     let settings_json = serde_json::json!({
         "corridor": &st,
+        "lower_bound": if args.cap_lower_bound { crate::corridor::lower_bound_policy(false) } else { crate::corridor::lower_bound_policy(true) },
         "cycle": args.cycle.display().to_string(),
         "stats": args.stats.display().to_string(),
         "vehicle": &args.vehicle,
@@ -123,6 +134,7 @@ pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
         "drops": &build.drops,
         "fallbacks": &build.fallbacks,
         "issues": &build.issues,
+        "lower_bound_capped": args.cap_lower_bound,
     });
     crate::io::write_json(&args.out.join("corridor_report.json"), &report)?;
     // fallbacks and issues are always printed: they change what the corridor means

@@ -9,7 +9,8 @@
 //! - `h<horizon_m>_<regen|noregen>/trajectory.parquet` (table `mpc_trajectory`) per horizon;
 //! - `speed_profiles.svg`: speed against distance for every horizon inside the corridor on the
 //!   stretch where the horizons differ most (thesis figure 4.9);
-//! - `corridor.parquet` (table `corridor`): the corridor the controller keeps;
+//! - `corridor.parquet` (table `corridor`): the corridor the controller keeps (its lower bound
+//!   capped at the reachable speed unless `--keep-lower-bound`, as in `optimize pmp`);
 //! - `offline_curve.parquet`: the offline optimum's energy against trip time (β sweep), from
 //!   which `rel_to_optimum` interpolates at each MPC run's trip time.
 
@@ -59,6 +60,14 @@ pub struct Args {
     /// MPC settings as TOML (fields of `MpcSettings`; the flags above override them).
     #[arg(long)]
     pub settings: Option<PathBuf>,
+    /// Keep the corridor's lower bound as built even where the truck cannot reach it at all.
+    /// By default v_lo is capped 0.1 km/h under the fastest speed full power from v_hi reaches
+    /// wherever it lies above it (VECTO Long Haul's 4.8 % climb asks 81 km/h of a truck that
+    /// gets down to 61.5 km/h), as `optimize pmp` does; each capped stretch is reported on
+    /// stderr, in `savings.md` and in the files' metadata. Kept, the controller and the offline
+    /// optimum both leave the corridor there and count it as violations.
+    #[arg(long)]
+    pub keep_lower_bound: bool,
 }
 
 /// The chapter 4 force model of a vehicle preset or TOML file (`thesis-ch4`: Table 4.1).
@@ -187,14 +196,20 @@ pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
             eprintln!("corridor: {line}");
         }
     }
+    let mut corridor = build.corridor;
+    let cap = if args.keep_lower_bound { None } else { crate::corridor::cap_lower_bound(&mut corridor, &model, &format!("corridor ({} km/h, {})", args.dv_kmh, args.nsigma)) };
+    if let (Some(line), false) = (&cap, g.quiet) {
+        eprintln!("note: {line}");
+    }
+    let lower_bound = crate::corridor::lower_bound_policy(args.keep_lower_bound);
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let corridor_json = serde_json::json!({
         "corridor": csettings, "cycle": args.cycle.display().to_string(),
         "stats": args.stats.display().to_string(), "vehicle": args.vehicle,
+        "lower_bound": lower_bound, "lower_bound_capped": cap,
     })
     .to_string();
-    crate::corridor::write_corridor(&args.out.join("corridor.parquet"), &build.corridor, corridor_json)?;
-    let corridor = build.corridor;
+    crate::corridor::write_corridor(&args.out.join("corridor.parquet"), &corridor, corridor_json)?;
     let mut base: MpcSettings = match &args.settings {
         Some(p) => toml::from_str(&std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
             .with_context(|| format!("parsing {}", p.display()))?,
@@ -234,7 +249,7 @@ pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
         pb.finish_and_clear();
         let (opt, inside) = energy_at(&curve, run.trip_time_s);
         let settings_json = serde_json::json!({
-            "mpc": st, "corridor": { "dv_kmh": args.dv_kmh, "nsigma": args.nsigma },
+            "mpc": st, "corridor": { "dv_kmh": args.dv_kmh, "nsigma": args.nsigma, "lower_bound": lower_bound, "lower_bound_capped": cap },
             "vehicle": args.vehicle, "controller_model": model, "plant_model": plant,
             "cycle": args.cycle.display().to_string(), "stats": args.stats.display().to_string(),
         })
@@ -254,14 +269,14 @@ pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
         rows.push(Row { horizon_m: h, regen: args.regen, opt_energy_j: opt, rel: run.energy.net_j / opt, inside, dwell_s, run });
     }
     let settings_json = serde_json::json!({
-        "mpc": base, "corridor": { "dv_kmh": args.dv_kmh, "nsigma": args.nsigma }, "beta_kmh": v_beta * 3.6,
+        "mpc": base, "corridor": { "dv_kmh": args.dv_kmh, "nsigma": args.nsigma, "lower_bound": lower_bound, "lower_bound_capped": cap }, "beta_kmh": v_beta * 3.6,
         "vehicle": args.vehicle, "plant_mass_pct": args.plant_mass_pct, "plant_cr_pct": args.plant_cr_pct,
         "offline_reference": "mpc::closed_loop::offline_reference (whole-cycle sequential QP)",
     })
     .to_string();
     write_savings(&args.out, &rows, &curve, &metadata(&format!("{}/{}", corridor_schemas::MPC_SAVINGS.name, corridor_schemas::MPC_SAVINGS.version), &settings_json))?;
     write_offline_curve(&args.out.join("offline_curve.parquet"), &curve, &metadata("mpc_offline_curve/1", &settings_json))?;
-    crate::io::write_text(&args.out.join("savings.md"), &savings_md(&rows, &curve, &args, v_beta))?;
+    crate::io::write_text(&args.out.join("savings.md"), &savings_md(&rows, &curve, &args, v_beta, cap.as_deref()))?;
     crate::io::write_text(&args.out.join("speed_profiles.svg"), &speed_svg(&rows, &curve, args.regen))?;
     let bad = rows.iter().any(|r| r.run.fallbacks > 0 || r.run.violations.count > 0);
     if bad && !g.quiet {
@@ -324,7 +339,7 @@ fn write_offline_curve(path: &Path, curve: &[(f64, f64, f64, ClosedLoop)], md: &
     Ok(())
 }
 
-fn savings_md(rows: &[Row], curve: &[(f64, f64, f64, ClosedLoop)], args: &Args, v_beta: f64) -> String {
+fn savings_md(rows: &[Row], curve: &[(f64, f64, f64, ClosedLoop)], args: &Args, v_beta: f64, cap: Option<&str>) -> String {
     use std::fmt::Write as _;
     let mut s = String::new();
     let tag = if args.regen { "with regenerative braking (figure 4.8)" } else { "without regenerative braking (figure 4.7)" };
@@ -350,6 +365,15 @@ fn savings_md(rows: &[Row], curve: &[(f64, f64, f64, ClosedLoop)], args: &Args, 
          (1 m resolution: corridor kinks between two nodes, a discretisation effect).\n",
         rows.first().map_or(0.0, |r| r.dwell_s)
     );
+    match (cap, args.keep_lower_bound) {
+        (Some(line), _) => {
+            let _ = writeln!(s, "Lower bound capped to what the truck reaches (full power from v_hi; `--keep-lower-bound` keeps it as built): {line}.\n");
+        }
+        (None, true) => {
+            let _ = writeln!(s, "Lower bound as built (`--keep-lower-bound`): where no run-up reaches it, violations are the corridor's, not the controller's.\n");
+        }
+        (None, false) => {}
+    }
     let _ = writeln!(s, "| horizon | energy net | trip time | rel. to optimum | air | rolling | braking | solve ms median / p99 / max | iterations median / max | fallbacks | soft steps, slack km/h | violations (nodes, max over/under km/h, m outside) | in-step km/h | real-time factor |");
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for r in rows {

@@ -559,7 +559,7 @@ pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
         "sweep": args.sweep,
         "h_max_m": args.h_max_m,
         "benchmark": {"dv_kmh": 1.0, "nsigma": 0.5, "beta": "per subsection from v_ref (4.14)"},
-        "lower_bound": if args.keep_lower_bound { "as built".to_string() } else { format!("capped {:.1} km/h under the fastest reachable speed where it lies above it", corridor_optimizer::mps_to_kmh(REACH_MARGIN_MPS)) },
+        "lower_bound": crate::corridor::lower_bound_policy(args.keep_lower_bound),
         "lower_bound_capped": caps,
     });
     write_outputs(&args.out, &rows, &force, &cycle_name, &settings, &caps)?;
@@ -577,7 +577,7 @@ type Inputs = (String, ForceModel, Corridor, Vec<(f64, f64, Corridor)>, Vec<Stri
 /// Reads the cycle, statistics and vehicle and builds the benchmark and the grid's corridors,
 /// capping each lower bound at the reachable speed unless `--keep-lower-bound`.
 fn load_inputs(args: &Args, grid: &[(f64, f64)]) -> anyhow::Result<Inputs> {
-    use corridor_optimizer::corridor::{CorridorSettings, build_corridor, cap_lower_bound_to_reach};
+    use corridor_optimizer::corridor::{CorridorSettings, build_corridor};
     let cycle = super::read_cycle(&args.cycle)?;
     let stats = super::read_stats(&args.stats)?;
     let vehicle = super::load_vehicle(&args.vehicle)?;
@@ -587,18 +587,7 @@ fn load_inputs(args: &Args, grid: &[(f64, f64)]) -> anyhow::Result<Inputs> {
         let st = CorridorSettings::chapter4(dv, ns)?;
         let mut c = build_corridor(&cycle, &stats, &force, &st).with_context(|| format!("building corridor ({dv} km/h, {ns})"))?.corridor;
         if !args.keep_lower_bound {
-            let capped = cap_lower_bound_to_reach(&mut c, &force);
-            if !capped.is_empty() {
-                let worst = capped.iter().max_by(|a, b| a.worst_shortfall_mps.total_cmp(&b.worst_shortfall_mps)).unwrap();
-                let stretches = capped.iter().map(|i| format!("{:.0}–{:.0} m", i.s_from_m, i.s_to_m)).collect::<Vec<_>>().join(", ");
-                caps.push(format!(
-                    "corridor ({dv} km/h, {ns}): v_lo capped on {} stretch(es) ({stretches}), by up to {:.2} km/h at {:.0} m ({})",
-                    capped.len(),
-                    corridor_optimizer::mps_to_kmh(worst.worst_shortfall_mps),
-                    worst.worst_s_m,
-                    worst.detail
-                ));
-            }
+            caps.extend(crate::corridor::cap_lower_bound(&mut c, &force, &format!("corridor ({dv} km/h, {ns})")));
         }
         Ok(c)
     };

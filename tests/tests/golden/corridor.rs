@@ -86,6 +86,7 @@ fn run_case(name: &str) {
         stop_speed_kmh: Some(case.stop_speed_kmh),
         ds: Some(case.ds_m),
         repair_lower_bound: false,
+        cap_lower_bound: false,
         out: out.clone(),
     };
     assert_eq!(run(args, &Global { quiet: true }).unwrap(), 0);
