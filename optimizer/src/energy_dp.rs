@@ -167,13 +167,14 @@ fn solve_section(c: &Corridor, i0: usize, i1: usize, force: &ForceModel, st: &En
         let i = i0 + w;
         let h = c.s_m[i + 1] - c.s_m[i];
         let g = c.grade[i];
+        let slope = force.slope_forces(g);
         let beta = 0.5 * (st.beta.at(i) + st.beta.at(i + 1));
         let sp = &speeds[w + 1];
         let ka = force.kinetic_energy(va);
         let trans = |vb: f64| -> f64 {
             let kb = force.kinetic_energy(vb);
             let kbar = 0.5 * (ka + kb);
-            let u = (kb - ka) / h - force.environment_force(kbar, g);
+            let u = (kb - ka) / h - force.environment_force_on(kbar, slope);
             if u > force.max_tractive_force(kbar) * (1.0 + pmp::LOWER_TOL) + 1e-9 || u < -force.f_b_max_n - 1e-9 || va + vb <= 0.0 {
                 return f64::INFINITY;
             }
@@ -183,7 +184,7 @@ fn solve_section(c: &Corridor, i0: usize, i1: usize, force: &ForceModel, st: &En
         let mut best = (f64::INFINITY, f64::NAN);
         // node targets within the loose reachable bracket
         let vmax = va.max(sp[sp.len() - 1]);
-        let fenv_max = force.environment_force(0.0, g).abs() + force.air_coeff() * force.kinetic_energy(vmax);
+        let fenv_max = force.environment_force_on(0.0, slope).abs() + force.air_coeff() * force.kinetic_energy(vmax);
         let va_min = force.speed((ka - h * (force.f_b_max_n + fenv_max)).max(0.0));
         let va_max = force.speed(ka + h * (force.f_t_max_n + fenv_max));
         let b0 = sp.partition_point(|&v| v < va_min - 1e-9);

@@ -61,6 +61,15 @@ impl Default for ForceModel {
     }
 }
 
+/// Rolling and gravitational force of one grade ([`ForceModel::slope_forces`]), N.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SlopeForces {
+    /// F_r = −m g c_r cos α (4.4).
+    pub rolling_n: f64,
+    /// F_g = −m g sin α (4.5).
+    pub grade_n: f64,
+}
+
 impl ForceModel {
     /// Checks every parameter for its physical domain.
     pub fn validate(&self) -> crate::Result<()> {
@@ -132,10 +141,25 @@ impl ForceModel {
         -self.mass_kg * self.g_mps2 * alpha.sin()
     }
 
+    /// The forces of the road on a grade, rolling (4.4) and gravity (4.5), computed once for
+    /// all the evaluations of [`ForceModel::environment_force_on`] on it (the arctangent, sine
+    /// and cosine were two thirds of the optimisers' time when taken per evaluation).
+    #[inline]
+    pub fn slope_forces(&self, grade: f64) -> SlopeForces {
+        SlopeForces { rolling_n: self.rolling_force(grade), grade_n: self.grade_force(grade) }
+    }
+
+    /// F_w + F_g on a grade whose [`SlopeForces`] are given: bit for bit
+    /// [`ForceModel::environment_force`] on that grade, N.
+    #[inline]
+    pub fn environment_force_on(&self, k_j: f64, slope: SlopeForces) -> f64 {
+        self.air_force(k_j) + slope.rolling_n + slope.grade_n
+    }
+
     /// F_w + F_g: every force that is not controlled (4.2 + 4.5), N.
     #[inline]
     pub fn environment_force(&self, k_j: f64, grade: f64) -> f64 {
-        self.air_force(k_j) + self.rolling_force(grade) + self.grade_force(grade)
+        self.environment_force_on(k_j, self.slope_forces(grade))
     }
 
     /// Maximum tractive force F_t,max(K) = min(F_t,max, P_max √(m/2K)) (4.8), N.
@@ -167,6 +191,23 @@ impl ForceModel {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The optimisers take the slope's forces once per interval; the results must not move by a
+    /// bit (golden files, and bisections that branch on the last digit).
+    #[test]
+    fn slope_forces_give_the_environment_force_bit_for_bit() {
+        let f = ForceModel::default();
+        for g in [-0.087, -0.031, -1e-4, 0.0, 2.5e-3, 0.048, 0.12] {
+            let s = f.slope_forces(g);
+            assert_eq!(s.rolling_n.to_bits(), f.rolling_force(g).to_bits());
+            assert_eq!(s.grade_n.to_bits(), f.grade_force(g).to_bits());
+            for k in [0.0, 1.0, 3.7e5, 8.1e6] {
+                let direct = f.air_force(k) + f.rolling_force(g) + f.grade_force(g);
+                assert_eq!(f.environment_force_on(k, s).to_bits(), direct.to_bits(), "grade {g}, K {k}");
+                assert_eq!(f.environment_force(k, g).to_bits(), direct.to_bits());
+            }
+        }
+    }
 
     #[test]
     fn table_4_1_defaults_validate() {

@@ -168,7 +168,7 @@
 mod regen;
 
 use crate::corridor::Corridor;
-use crate::force::ForceModel;
+use crate::force::{ForceModel, SlopeForces};
 use serde::{Deserialize, Serialize};
 
 /// The time weight β of (4.12), W.
@@ -419,7 +419,7 @@ pub fn evaluate(corridor: &Corridor, range: std::ops::Range<usize>, k_j: &[f64],
     let idx: Vec<usize> = range.collect();
     for w in 0..idx.len().saturating_sub(1) {
         let (i, j) = (idx[w], idx[w + 1]);
-        let x = interval(corridor, i, j, k_j[w], k_j[w + 1], force, beta, regen);
+        let x = interval(corridor, i, j, force.slope_forces(corridor.grade[i]), k_j[w], k_j[w + 1], force, beta, regen);
         let (h, g) = (corridor.s_m[j] - corridor.s_m[i], corridor.grade[i]);
         t.max_traction_excess_n = t.max_traction_excess_n.max(x.ft - force.max_tractive_force(x.kbar));
         t.max_braking_excess_n = t.max_braking_excess_n.max(-(x.fbr + x.fbl) - force.f_b_max_n);
@@ -453,12 +453,12 @@ struct Interval {
 /// traction, regeneration (up to its limit at K̄) and friction braking.
 #[allow(clippy::too_many_arguments)]
 #[inline]
-fn interval(corridor: &Corridor, i: usize, j: usize, ka: f64, kb: f64, force: &ForceModel, beta: &Beta, regen: bool) -> Interval {
+fn interval(corridor: &Corridor, i: usize, j: usize, slope: SlopeForces, ka: f64, kb: f64, force: &ForceModel, beta: &Beta, regen: bool) -> Interval {
     let gamma = if regen { force.gamma_r } else { 0.0 };
     let h = corridor.s_m[j] - corridor.s_m[i];
     let (ka, kb) = (ka.max(0.0), kb.max(0.0));
     let kbar = 0.5 * (ka + kb);
-    let u = (kb - ka) / h - force.environment_force(kbar, corridor.grade[i]);
+    let u = (kb - ka) / h - force.environment_force_on(kbar, slope);
     let (va, vb) = (force.speed(ka), force.speed(kb));
     let dt = if va + vb > 0.0 { 2.0 * h / (va + vb) } else { f64::INFINITY };
     let b = 0.5 * (beta.at(i) + beta.at(j));
@@ -563,20 +563,20 @@ pub fn control_for_psi(force: &ForceModel, regen: bool, psi: f64, k: f64) -> (Re
 
 /// Right-hand side of (4.1) and (4.22) off the constraints (µ_u = µ_l = 0).
 #[inline]
-fn rhs(force: &ForceModel, regen: bool, beta: f64, grade: f64, k: f64, psi: f64) -> (f64, f64) {
+fn rhs(force: &ForceModel, regen: bool, beta: f64, slope: SlopeForces, k: f64, psi: f64) -> (f64, f64) {
     let (_, [ft, fbr, fbl, dft, dfbr, dfbl]) = control_for_psi(force, regen, psi, k);
     let kk = k.max(1.0);
-    let dk = ft + fbr + fbl + force.environment_force(kk, grade);
+    let dk = ft + fbr + fbl + force.environment_force_on(kk, slope);
     (dk, adjoint_rate(force, regen, beta, k, psi, [dft, dfbr, dfbl]))
 }
 
 /// [`rhs`] with the control of the regime that ψ = `rep` selects (for integration steps that
 /// must not blend the forces of two arcs) and the adjoint rate at the actual ψ.
 #[inline]
-fn rhs_held(force: &ForceModel, regen: bool, beta: f64, grade: f64, k: f64, psi: f64, rep: f64) -> (f64, f64) {
+fn rhs_held(force: &ForceModel, regen: bool, beta: f64, slope: SlopeForces, k: f64, psi: f64, rep: f64) -> (f64, f64) {
     let (_, [ft, fbr, fbl, dft, dfbr, dfbl]) = control_for_psi(force, regen, rep, k);
     let kk = k.max(1.0);
-    let dk = ft + fbr + fbl + force.environment_force(kk, grade);
+    let dk = ft + fbr + fbl + force.environment_force_on(kk, slope);
     (dk, adjoint_rate(force, regen, beta, k, psi, [dft, dfbr, dfbl]))
 }
 
@@ -720,6 +720,8 @@ struct Section<'a> {
     regen: bool,
     i0: usize,
     path: Path,
+    /// Rolling and gravitational force of each interval's grade (`slopes[w]`: interval w).
+    slopes: Vec<SlopeForces>,
     h_max: f64,
     tol_s: f64,
 }
@@ -764,7 +766,7 @@ impl Section<'_> {
             let rem = len * (1.0 - frac);
             let nsub = (rem / self.h_max).ceil().max(1.0) as usize;
             let h = rem / nsub as f64;
-            let g = self.c.grade[i];
+            let g = self.slopes[w];
             let beta = 0.5 * (self.beta.at(i) + self.beta.at(i + 1));
             for sub in 0..nsub {
                 // one RK4 step of (4.1) and (4.22) over h from (k, p) with the control of the
@@ -774,7 +776,7 @@ impl Section<'_> {
                     let f = |k: f64, p: f64| -> (f64, f64) {
                         if forced_full_power {
                             let kk = k.max(1.0);
-                            (self.force.max_tractive_force(kk) + self.force.environment_force(kk, g), 0.0)
+                            (self.force.max_tractive_force(kk) + self.force.environment_force_on(kk, g), 0.0)
                         } else {
                             rhs_held(self.force, self.regen, beta, g, k, p, rep)
                         }
@@ -1332,10 +1334,10 @@ fn backfill_full_power_psi(sec: &Section, b: &mut Built) {
                 let h = sec.s(y) - sec.s(y - 1);
                 let kbar = 0.5 * (b.k[y] + b.k[y - 1]).max(1.0);
                 let beta = 0.5 * (sec.beta.at(i) + sec.beta.at(i + 1));
-                let (_, d1) = rhs(sec.force, sec.regen, beta, sec.c.grade[i], kbar, 1.0 + 1e-12);
-                let (_, d2) = rhs(sec.force, sec.regen, beta, sec.c.grade[i], kbar, 2.0);
+                let (_, d1) = rhs(sec.force, sec.regen, beta, sec.force.slope_forces(sec.c.grade[i]), kbar, 1.0 + 1e-12);
+                let (_, d2) = rhs(sec.force, sec.regen, beta, sec.force.slope_forces(sec.c.grade[i]), kbar, 2.0);
                 let a = (d2 - d1) / (1.0 - 1e-12);
-                let (_, dpsi) = rhs(sec.force, sec.regen, beta, sec.c.grade[i], kbar, psi.max(1.0 + 1e-12));
+                let (_, dpsi) = rhs(sec.force, sec.regen, beta, sec.force.slope_forces(sec.c.grade[i]), kbar, psi.max(1.0 + 1e-12));
                 psi -= h * dpsi;
                 phi -= h * a * phi;
                 y -= 1;
@@ -1809,7 +1811,8 @@ pub fn solve(corridor: &Corridor, force: &ForceModel, settings: &PmpSettings) ->
             continue;
         }
         let path = classify_path(corridor, i0, i1, force, &settings.beta, settings.regen);
-        let sec = Section { c: corridor, force, beta: &settings.beta, regen: settings.regen, i0, path, h_max: settings.h_max_m, tol_s: settings.tol_s_m };
+        let slopes = corridor.grade[i0..i1].iter().map(|&g| force.slope_forces(g)).collect();
+        let sec = Section { c: corridor, force, beta: &settings.beta, regen: settings.regen, i0, path, slopes, h_max: settings.h_max_m, tol_s: settings.tol_s_m };
         let built0 = solve_section(&sec);
         let mut built = built0.clone();
         regen::improve(&sec, &mut built, false);
@@ -2025,7 +2028,8 @@ pub(crate) mod tests {
         let grade = 0.01;
         let c = corridor(4000.0, 1.0, 20.0, 10.0, 2.0, 0.01, |_| grade);
         let path = classify_path(&c, 0, c.len() - 1, &f, &Beta::Constant(f.beta_for_speed(15.0)), false);
-        let sec = Section { c: &c, force: &f, beta: &Beta::Constant(f.beta_for_speed(15.0)), regen: false, i0: 0, path, h_max: 0.5, tol_s: 1e-3 };
+        let slopes = c.grade.iter().map(|&g| f.slope_forces(g)).collect();
+        let sec = Section { c: &c, force: &f, beta: &Beta::Constant(f.beta_for_speed(15.0)), regen: false, i0: 0, path, slopes, h_max: 0.5, tol_s: 1e-3 };
         let k0 = f.kinetic_energy(25.0);
         let w0 = 500;
         let run = sec.run(w0, 0.0, k0, 0.5, false);

@@ -105,10 +105,10 @@ fn integrate_span(sec: &Section, w: usize, k0: f64, span: f64, u: impl Fn(f64) -
     }
     let nsub = (span.abs() / sec.h_max).ceil().max(1.0) as usize;
     let h = span / nsub as f64;
-    let g = sec.c.grade[sec.i0 + w];
+    let slope = sec.slopes[w];
     let f = |k: f64| {
         let kk = k.max(1.0);
-        u(kk) + sec.force.environment_force(kk, g)
+        u(kk) + sec.force.environment_force_on(kk, slope)
     };
     let mut k = k0;
     for _ in 0..nsub {
@@ -146,7 +146,7 @@ pub(super) fn improve(sec: &Section, b: &mut Built, wide: bool) -> bool {
     // leaves on climbs it does not take with a run-up) priced far above any saving
     let below = |w: usize, k: f64| (link_floor(sec, w) - k).max(0.0);
     let cost = |w: usize, ka: f64, kb: f64| {
-        let x = interval(sec.c, sec.i0 + w, sec.i0 + w + 1, ka, kb, sec.force, sec.beta, sec.regen);
+        let x = interval(sec.c, sec.i0 + w, sec.i0 + w + 1, sec.slopes[w], ka, kb, sec.force, sec.beta, sec.regen);
         let (_, ft_most) = limit_range(|k| sec.force.max_tractive_force(k), ka, kb, x.kbar);
         let excess = (x.ft - ft_most - EXCESS_TOL_N).max(0.0);
         x.cost + EXCESS_PENALTY * (excess * (sec.s(w + 1) - sec.s(w)) + below(w, ka) + below(w + 1, kb))
@@ -283,7 +283,7 @@ pub(super) fn close_psi(sec: &Section, b: &mut Built) {
 /// it, is feasible and costs no more than 10⁻⁴ of the section above the trajectory it replaces.
 fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
     let n = sec.n();
-    let total = |k: &[f64]| (0..n - 1).map(|w| interval(sec.c, sec.i0 + w, sec.i0 + w + 1, k[w], k[w + 1], sec.force, sec.beta, sec.regen).cost).sum::<f64>();
+    let total = |k: &[f64]| (0..n - 1).map(|w| interval(sec.c, sec.i0 + w, sec.i0 + w + 1, sec.slopes[w], k[w], k[w + 1], sec.force, sec.beta, sec.regen).cost).sum::<f64>();
     let c0 = total(&b.k);
     let mut cur = b.clone();
     let mut changed = false;
@@ -1298,7 +1298,7 @@ fn feasibility_gap(sec: &Section, t: &[f64], w: usize) -> f64 {
     // integration of K_l (launches ride it)
     let below = (sec.path.k_lo[w] * (1.0 - LOWER_TOL) - 1.0 - t[w]).max(0.0);
     let excess = if w + 1 < sec.n() {
-        let x = interval(sec.c, sec.i0 + w, sec.i0 + w + 1, t[w], t[w + 1], sec.force, sec.beta, sec.regen);
+        let x = interval(sec.c, sec.i0 + w, sec.i0 + w + 1, sec.slopes[w], t[w], t[w + 1], sec.force, sec.beta, sec.regen);
         let ftmax = sec.force.max_tractive_force(x.kbar);
         (x.ft - ftmax - (LOWER_TOL * ftmax).max(EXCESS_TOL_N)).max(0.0)
     } else {
@@ -1349,6 +1349,10 @@ const MAX_LINK_M: f64 = 800.0;
 /// Linking by entry and exit points: from every point of `t`, each free arc is integrated (kept
 /// inside the corridor) until it crosses `t` again; links that lower the cost (4.12) replace `t`
 /// on their stretch, the best first among those that do not overlap, until none is left.
+/// (Cost, not result: a start's links are kept between rounds unless a round changed `t` over
+/// the points they read, and the run-ups' coasts from a point of K_u are integrated once per
+/// `t`; the trajectories are bit for bit those of recomputing everything, 8.9 times faster on
+/// Regional Delivery's 7 km section 2 with regeneration, BENCHMARKS.md.)
 fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> f64, wide: bool) {
     let n = sec.n();
     // the cheapest link from `we` over t (gain against t's cost `pre`, samples after we up to the
@@ -1363,6 +1367,10 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
     // above it friction off K_l would follow): an arc that reaches B continues along it, full
     // regeneration from the point where it meets B, inside that interval
     let roof = if sec.regen && friction_on_lower(sec) { envelope(sec) } else { vec![f64::INFINITY; n] };
+    // the last point of t a start's links read (see `best_link`): a link from we depends on t
+    // only over we..=seen, so a round that changes t elsewhere leaves it as it is
+    let seen = std::cell::Cell::new(0usize);
+    let touch = |w: usize| seen.set(seen.get().max(w.min(n - 1)));
     // one arc `u` from (w0, k0) over t until it crosses t (from the side it leaves t on, or
     // `side` if given), leaves the corridor or runs out of the window of `we`: (samples after
     // w0 up to the rejoin point exclusive, the rejoin point, the arc's cost to it, closed)
@@ -1389,6 +1397,7 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
             if side == 0.0 && d.abs() > eps {
                 side = d.signum();
             }
+            touch(w + 1);
             if w + 2 == n || (side != 0.0 && d * side <= 0.0) || (side == 0.0 && w > w0) {
                 // rejoin t at w + 1 (an arc that never left t is no link)
                 c += cost(w, k, t[w + 1]);
@@ -1405,7 +1414,31 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         (path, w, c, false)
     };
     let follow = |t: &[f64], we: usize, w0: usize, k0: f64, side: f64, u: &dyn Fn(f64) -> f64, hold: Option<Hold>| follow_within(t, we, w0, k0, side, u, hold, MAX_LINK_M);
-    let best_link = |t: &[f64], pre: &[f64], we: usize| -> Vec<(f64, Vec<f64>)> {
+    // the run-ups' coasts off K_u: run-ups from different starts that reach K_u ride it alike,
+    // and a coast from a point of K_u does not depend on where the run-up started, so within
+    // one t the closed ones are kept per point ((rejoin point, cost); nine in ten of the
+    // run-ups' coasts on a 7 km section with regeneration start there)
+    let upper_coasts: std::cell::RefCell<Vec<Option<(usize, f64)>>> = std::cell::RefCell::new(vec![None; n]);
+    let runup_coast = |t: &[f64], we: usize, w: usize, k: f64, reach: f64| -> Option<(usize, f64)> {
+        let on_upper = k == sec.path.k_hi[w];
+        if on_upper {
+            if let Some((end, cc)) = upper_coasts.borrow()[w] {
+                // (closed within this start's window too: every step up to the rejoin point)
+                if sec.s(end) - sec.s(we) <= reach {
+                    touch(end);
+                    return Some((end, cc));
+                }
+            }
+        }
+        let (_, end, cc, closed) = follow_within(t, we, w, k, 1.0, &coast, None, reach);
+        if closed && on_upper {
+            upper_coasts.borrow_mut()[w] = Some((end, cc));
+        }
+        closed.then_some((end, cc))
+    };
+    // the links from we, and the last point of t they read
+    let best_link = |t: &[f64], pre: &[f64], we: usize| -> (Vec<(f64, Vec<f64>)>, usize) {
+        seen.set(we + 1);
         let mut best: Vec<(f64, Vec<f64>)> = Vec::new();
         let mut offer = |gain: f64, path: Vec<f64>| keep_link(&mut best, gain, path, wide);
         // (wide: a coast may run up to HOLD_COAST_M before it meets t again — off K_l before a
@@ -1487,7 +1520,13 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         // point of the builder's trajectory tries one: 2.2 times the study's CPU time otherwise)
         let runup_m = if wide { HOLD_COAST_M } else { MAX_LINK_M };
         let within_runup = |w: usize| sec.s(w) - sec.s(we) <= runup_m;
-        let last_bad = if we % RUNUP_STRIDE == 0 { (we + 1..n).take_while(|&w| within_runup(w)).filter(|&w| infeasible(t, w)).last() } else { None };
+        let last_bad = if we % RUNUP_STRIDE == 0 {
+            let window = (we + 1..n).take_while(|&w| within_runup(w));
+            touch(window.clone().last().map_or(we + 1, |w| w + 1));
+            window.filter(|&w| infeasible(t, w)).last()
+        } else {
+            None
+        };
         let step_up = step.filter(|&x| p[x] > p[x - 1] && sec.s(x) - sec.s(we) <= STEP_RUNUP_M).map(|x| x - 1);
         if let Some(after) = last_bad.max(step_up) {
             let (mut k, mut c, mut w) = (t[we], 0.0, we);
@@ -1496,6 +1535,7 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
             let mut heads: Vec<(f64, f64)> = Vec::new(); // (k, c) at each w after we
             while w + 1 < n && within_runup(w + 1) {
                 let kn = integrate(sec, w, k, false, full).min(sec.path.k_hi[w + 1]);
+                touch(w + 1);
                 if kn <= t[w + 1] || kn < link_floor(sec, w + 1) {
                     break;
                 }
@@ -1505,8 +1545,7 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                 k = kn;
                 w += 1;
                 if w > after && w % RUNUP_STRIDE == 0 {
-                    let (_, end, cc, closed) = follow_within(t, we, w, k, 1.0, &coast, None, runup_m);
-                    if closed {
+                    if let Some((end, cc)) = runup_coast(t, we, w, k, runup_m) {
                         tries.push((w, pre[end] - pre[we] - c - cc));
                     }
                 }
@@ -1535,6 +1574,7 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
             let (mut c, mut w) = (0.0, we);
             let mut heads: Vec<f64> = Vec::new(); // cost of the hold up to each point after we
             while w + 2 < n && within(w + 1) && sec.path.class[w] == PathClass::PartialPower && t[w + 1] < p[w + 1] {
+                touch(w + 2);
                 c += cost(w, if w == we { t[we] } else { p[w] }, p[w + 1]);
                 heads.push(c);
                 w += 1;
@@ -1562,7 +1602,7 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                 }
             }
         }
-        best
+        (best, seen.get())
     };
     let prefix = |t: &[f64]| {
         let mut pre = vec![0.0; n];
@@ -1769,14 +1809,18 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         }
         out
     };
-    let merge = |cand: &mut [Vec<(f64, Vec<f64>)>], links: Vec<(usize, f64, Vec<f64>)>| {
-        for (we, gain, path) in links {
+    // a round's candidates: the links of every start (kept between rounds where t did not change
+    // over what they read) with the round's corner links merged in
+    let merged = |links: &[(Vec<(f64, Vec<f64>)>, usize)], corner: Vec<(usize, f64, Vec<f64>)>| {
+        let mut cand: Vec<Vec<(f64, Vec<f64>)>> = links.iter().map(|l| l.0.clone()).collect();
+        for (we, gain, path) in corner {
             keep_link(&mut cand[we], gain, path, wide);
         }
+        cand
     };
     let mut pre = prefix(t);
-    let mut cand: Vec<Vec<(f64, Vec<f64>)>> = (0..n - 1).map(|we| best_link(t, &pre, we)).collect();
-    merge(&mut cand, corner_links(t, &pre));
+    let mut links: Vec<(Vec<(f64, Vec<f64>)>, usize)> = (0..n - 1).map(|we| best_link(t, &pre, we)).collect();
+    let mut cand = merged(&links, corner_links(t, &pre));
     for _round in 0..64 {
         // the links of a round: the non-overlapping set of candidates with the largest total
         // gain (their gains add: each replaces t on its own stretch [we, end)); taking the
@@ -1802,15 +1846,15 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                 t[we + 1 + x] = kv;
             }
         }
-        // only links whose window reaches a changed stretch can have changed
+        // only links that read t where a taken link changed it (we + 1..end) can have changed
         pre = prefix(t);
-        for (we, c) in cand.iter_mut().enumerate() {
-            let (s0, s1) = (sec.s(we), sec.s(we) + if wide { HOLD_COAST_M } else { MAX_LINK_M });
-            if taken.iter().any(|&(a, b)| s0 <= sec.s(b) && sec.s(a) <= s1) {
-                *c = best_link(t, &pre, we);
+        upper_coasts.borrow_mut().fill(None);
+        for (we, l) in links.iter_mut().enumerate() {
+            if taken.iter().any(|&(a, b)| a < l.1 && b > we) {
+                *l = best_link(t, &pre, we);
             }
         }
-        merge(&mut cand, corner_links(t, &pre));
+        cand = merged(&links, corner_links(t, &pre));
     }
 }
 
@@ -1891,7 +1935,7 @@ fn limit_range(f: impl Fn(f64) -> f64, ka: f64, kb: f64, kbar: f64) -> (f64, f64
 fn relabel(sec: &Section, b: &mut Built, lo: usize, hi: usize) {
     let n = sec.n();
     for w in lo..(hi + 1).min(n - 1) {
-        let x = interval(sec.c, sec.i0 + w, sec.i0 + w + 1, b.k[w], b.k[w + 1], sec.force, sec.beta, sec.regen);
+        let x = interval(sec.c, sec.i0 + w, sec.i0 + w + 1, sec.slopes[w], b.k[w], b.k[w + 1], sec.force, sec.beta, sec.regen);
         let tol = 1e-3 * sec.force.f_t_max_n;
         // a control held at a K-dependent limit (P/v) has a mean within the limit's range over
         // the interval ([`limit_range`])
