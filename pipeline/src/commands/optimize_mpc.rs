@@ -12,7 +12,10 @@
 //! - `corridor.parquet` (table `corridor`): the corridor the controller keeps (its lower bound
 //!   capped at the reachable speed unless `--keep-lower-bound`, as in `optimize pmp`);
 //! - `offline_curve.parquet`: the offline optimum's energy against trip time (β sweep), from
-//!   which `rel_to_optimum` interpolates at each MPC run's trip time.
+//!   which `rel_to_optimum` interpolates at each MPC run's trip time;
+//! - with `--pmp-reference`, `pmp_curve.parquet`: the same sweep solved by the PMP of
+//!   `optimize pmp` (thesis 4.3, the thesis's yardstick for the MPC), from which `rel_to_pmp`
+//!   interpolates.
 
 use anyhow::Context as _;
 use corridor_optimizer::force::ForceModel;
@@ -68,6 +71,42 @@ pub struct Args {
     /// optimum both leave the corridor there and count it as violations.
     #[arg(long)]
     pub keep_lower_bound: bool,
+    /// Also measure every run against the PMP of `optimize pmp` (thesis 4.3) swept over the same
+    /// β as the offline optimum: `rel_to_pmp`, `pmp_energy_net_j`, `pmp_interpolated` in
+    /// `savings.parquet`, `pmp_curve.parquet` (each run's status and open sections). Seven PMP
+    /// solves of the whole cycle: about 2 minutes on Urban Delivery with regeneration, release.
+    #[arg(long)]
+    pub pmp_reference: bool,
+}
+
+/// The β of the offline sweeps, as factors of the run's β.
+const BETA_FACTORS: [f64; 7] = [0.4, 0.6, 0.8, 1.0, 1.25, 1.6, 2.2];
+
+/// One point of the PMP's sweep: trip time, net energy, β, status label, open sections.
+struct PmpPoint {
+    trip_time_s: f64,
+    energy_net_j: f64,
+    beta_w: f64,
+    status: &'static str,
+    open_sections: String,
+}
+
+/// The PMP ([`corridor_optimizer::pmp`]) over the corridor at each β of the sweep, sorted by
+/// trip time.
+fn pmp_curve(corridor: &corridor_optimizer::corridor::Corridor, model: &ForceModel, base: &MpcSettings, quiet: bool) -> anyhow::Result<Vec<PmpPoint>> {
+    use corridor_optimizer::pmp::{self, Beta, PmpSettings, SectionStatus};
+    let mut pts = Vec::new();
+    for f in BETA_FACTORS {
+        let beta_w = base.beta_w * f;
+        if !quiet {
+            eprintln!("PMP at β = {beta_w:.0} W ...");
+        }
+        let sol = pmp::solve(corridor, model, &PmpSettings::new(Beta::Constant(beta_w), base.regen)).context("PMP reference")?;
+        let open: Vec<String> = sol.sections.iter().filter(|x| x.status != SectionStatus::Solved).map(|x| x.section.to_string()).collect();
+        pts.push(PmpPoint { trip_time_s: sol.totals.trip_time_s, energy_net_j: sol.totals.energy_net_j, beta_w, status: sol.status.label(), open_sections: open.join(";") });
+    }
+    pts.sort_by(|a, b| a.trip_time_s.total_cmp(&b.trip_time_s));
+    Ok(pts)
 }
 
 /// The chapter 4 force model of a vehicle preset or TOML file (`thesis-ch4`: Table 4.1).
@@ -95,9 +134,8 @@ fn offline_curve(
     base: &MpcSettings,
     quiet: bool,
 ) -> anyhow::Result<Vec<(f64, f64, f64, ClosedLoop)>> {
-    let factors = [0.4, 0.6, 0.8, 1.0, 1.25, 1.6, 2.2];
     let mut pts = Vec::new();
-    for f in factors {
+    for f in BETA_FACTORS {
         let st = MpcSettings { beta_w: base.beta_w * f, ..base.clone() };
         if !quiet {
             eprintln!("offline optimum at β = {:.0} W ...", st.beta_w);
@@ -111,7 +149,7 @@ fn offline_curve(
 
 /// Linear interpolation of the offline energy at trip time `t` (extrapolated from the end
 /// segments outside the sweep; the caller flags that).
-fn energy_at(curve: &[(f64, f64, f64, ClosedLoop)], t: f64) -> (f64, bool) {
+fn energy_at(curve: &[(f64, f64)], t: f64) -> (f64, bool) {
     let n = curve.len();
     let inside = t >= curve[0].0 && t <= curve[n - 1].0;
     let i = match curve.iter().position(|p| p.0 >= t) {
@@ -178,6 +216,8 @@ struct Row {
     opt_energy_j: f64,
     rel: f64,
     inside: bool,
+    /// The PMP's net energy at the run's trip time and whether that lies inside its sweep.
+    pmp: Option<(f64, bool)>,
     /// Stop dwell time of the cycle, s (not part of `trip_time_s`, as in `optimize pmp`).
     dwell_s: f64,
 }
@@ -229,6 +269,8 @@ pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
 
     let curve = offline_curve(&corridor, &model, &base, g.quiet)?;
+    let pmp = if args.pmp_reference { Some(pmp_curve(&corridor, &model, &base, g.quiet)?) } else { None };
+    let pmp_points: Option<Vec<(f64, f64)>> = pmp.as_ref().map(|p| p.iter().map(|x| (x.trip_time_s, x.energy_net_j)).collect());
     let tag = if args.regen { "regen" } else { "noregen" };
     let mut rows = Vec::new();
     for &h in &args.horizons {
@@ -247,7 +289,8 @@ pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
         })
         .with_context(|| format!("closed loop with horizon {h} m"))?;
         pb.finish_and_clear();
-        let (opt, inside) = energy_at(&curve, run.trip_time_s);
+        let (opt, inside) = energy_at(&curve.iter().map(|c| (c.0, c.1)).collect::<Vec<_>>(), run.trip_time_s);
+        let at_pmp = pmp_points.as_ref().map(|p| energy_at(p, run.trip_time_s));
         let settings_json = serde_json::json!({
             "mpc": st, "corridor": { "dv_kmh": args.dv_kmh, "nsigma": args.nsigma, "lower_bound": lower_bound, "lower_bound_capped": cap },
             "vehicle": args.vehicle, "controller_model": model, "plant_model": plant,
@@ -266,7 +309,10 @@ pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
                 run.violations.count
             );
         }
-        rows.push(Row { horizon_m: h, regen: args.regen, opt_energy_j: opt, rel: run.energy.net_j / opt, inside, dwell_s, run });
+        if let (Some((e, _)), false) = (at_pmp, g.quiet) {
+            eprintln!("horizon {h:>6} m: {:.1} % of the PMP", 100.0 * run.energy.net_j / e);
+        }
+        rows.push(Row { horizon_m: h, regen: args.regen, opt_energy_j: opt, rel: run.energy.net_j / opt, inside, pmp: at_pmp, dwell_s, run });
     }
     let settings_json = serde_json::json!({
         "mpc": base, "corridor": { "dv_kmh": args.dv_kmh, "nsigma": args.nsigma, "lower_bound": lower_bound, "lower_bound_capped": cap }, "beta_kmh": v_beta * 3.6,
@@ -276,7 +322,10 @@ pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
     .to_string();
     write_savings(&args.out, &rows, &curve, &metadata(&format!("{}/{}", corridor_schemas::MPC_SAVINGS.name, corridor_schemas::MPC_SAVINGS.version), &settings_json))?;
     write_offline_curve(&args.out.join("offline_curve.parquet"), &curve, &metadata("mpc_offline_curve/1", &settings_json))?;
-    crate::io::write_text(&args.out.join("savings.md"), &savings_md(&rows, &curve, &args, v_beta, cap.as_deref()))?;
+    if let Some(p) = &pmp {
+        write_pmp_curve(&args.out.join("pmp_curve.parquet"), p, &metadata("mpc_pmp_curve/1", &settings_json))?;
+    }
+    crate::io::write_text(&args.out.join("savings.md"), &savings_md(&rows, &curve, pmp.as_deref(), &args, v_beta, cap.as_deref()))?;
     crate::io::write_text(&args.out.join("speed_profiles.svg"), &speed_svg(&rows, &curve, args.regen))?;
     let bad = rows.iter().any(|r| r.run.fallbacks > 0 || r.run.violations.count > 0);
     if bad && !g.quiet {
@@ -298,6 +347,9 @@ fn write_savings(out: &Path, rows: &[Row], _curve: &[(f64, f64, f64, ClosedLoop)
         "rel_to_optimum" => f(&|r| r.rel),
         "optimum_energy_net_j" => f(&|r| r.opt_energy_j),
         "optimum_interpolated" => rows.iter().map(|r| r.inside).collect::<Vec<bool>>(),
+        "rel_to_pmp" => f(&|r| r.pmp.map_or(f64::NAN, |p| r.run.energy.net_j / p.0)),
+        "pmp_energy_net_j" => f(&|r| r.pmp.map_or(f64::NAN, |p| p.0)),
+        "pmp_interpolated" => rows.iter().map(|r| r.pmp.is_some_and(|p| p.1)).collect::<Vec<bool>>(),
         "loss_air_j" => f(&|r| r.run.energy.air_j),
         "loss_roll_j" => f(&|r| r.run.energy.roll_j),
         "loss_brake_j" => f(&|r| r.run.energy.brake_j),
@@ -339,7 +391,20 @@ fn write_offline_curve(path: &Path, curve: &[(f64, f64, f64, ClosedLoop)], md: &
     Ok(())
 }
 
-fn savings_md(rows: &[Row], curve: &[(f64, f64, f64, ClosedLoop)], args: &Args, v_beta: f64, cap: Option<&str>) -> String {
+fn write_pmp_curve(path: &Path, pts: &[PmpPoint], md: &BTreeMap<String, String>) -> anyhow::Result<()> {
+    use polars::prelude::*;
+    let mut df = df!(
+        "beta_w" => pts.iter().map(|p| p.beta_w).collect::<Vec<f64>>(),
+        "trip_time_s" => pts.iter().map(|p| p.trip_time_s).collect::<Vec<f64>>(),
+        "energy_net_j" => pts.iter().map(|p| p.energy_net_j).collect::<Vec<f64>>(),
+        "status" => pts.iter().map(|p| p.status).collect::<Vec<&str>>(),
+        "open_sections" => pts.iter().map(|p| p.open_sections.as_str()).collect::<Vec<&str>>(),
+    )?;
+    crate::io::write_parquet(path, &mut df, md)?;
+    Ok(())
+}
+
+fn savings_md(rows: &[Row], curve: &[(f64, f64, f64, ClosedLoop)], pmp: Option<&[PmpPoint]>, args: &Args, v_beta: f64, cap: Option<&str>) -> String {
     use std::fmt::Write as _;
     let mut s = String::new();
     let tag = if args.regen { "with regenerative braking (figure 4.8)" } else { "without regenerative braking (figure 4.7)" };
@@ -396,6 +461,19 @@ fn savings_md(rows: &[Row], curve: &[(f64, f64, f64, ClosedLoop)], args: &Args, 
         let e = &c.3.energy;
         let pct = |x: f64| 100.0 * x / e.net_j;
         let _ = writeln!(s, "| {:.0} | {:.0} s | {:.2} MJ | {:.1} % | {:.1} % | {:.1} % |", c.2, c.0, c.1 / 1e6, pct(e.air_j), pct(e.roll_j), pct(e.brake_j));
+    }
+    if let Some(p) = pmp {
+        let _ = writeln!(s, "\nAgainst the PMP (`optimize pmp`'s solver, thesis 4.3, swept over the same β and interpolated at each run's trip time):\n");
+        let _ = writeln!(s, "| horizon | energy net | PMP at that trip time | rel. to PMP | rel. to offline optimum |\n|---|---|---|---|---|");
+        for r in rows {
+            if let Some((e, inside)) = r.pmp {
+                let _ = writeln!(s, "| {} m | {:.2} MJ | {:.2} MJ{} | {:.2} % | {:.2} % |", r.horizon_m, r.run.energy.net_j / 1e6, e / 1e6, if inside { "" } else { " (extrap.)" }, 100.0 * r.run.energy.net_j / e, 100.0 * r.rel);
+            }
+        }
+        let _ = writeln!(s, "\n| β, W | trip time | PMP energy net | status | open sections |\n|---|---|---|---|---|");
+        for x in p {
+            let _ = writeln!(s, "| {:.0} | {:.0} s | {:.2} MJ | {} | {} |", x.beta_w, x.trip_time_s, x.energy_net_j / 1e6, x.status, x.open_sections);
+        }
     }
     let _ = writeln!(
         s,

@@ -112,3 +112,52 @@ fn mpc_keeps_the_corridor_on_the_whole_urban_delivery_cycle() {
     check(&c, false, 1.03, 1.0);
     check(&c, false, 0.97, 1.0);
 }
+
+/// `optimize mpc --pmp-reference` on the dp-short stretch of Urban Delivery (3.2 km, five stops)
+/// with regeneration: every run is also measured against the PMP swept over the same β, the
+/// sweep is written with each run's status, and the MPC is not below the PMP (the PMP is the
+/// optimum; the closed loop can only match it) nor far above it at 500 m.
+#[test]
+fn mpc_is_measured_against_the_pmp_when_asked() {
+    use corridor_pipeline::cli::Global;
+    use corridor_pipeline::commands::optimize_mpc::{run, Args};
+    let out = std::env::temp_dir().join(format!("corridor-tests-{}-mpc-pmp", std::process::id()));
+    let args = |pmp_reference: bool, out: std::path::PathBuf| Args {
+        cycle: root().join("tests/cases/dp-short/cycle.vdri"),
+        stats: root().join("sample-data/stats/deceleration_stats.parquet"),
+        vehicle: "thesis-ch4".into(),
+        regen: true,
+        horizons: vec![500.0],
+        out,
+        dv_kmh: 4.0,
+        nsigma: 1.0,
+        beta_kmh: None,
+        plant_mass_pct: 0.0,
+        plant_cr_pct: 0.0,
+        settings: None,
+        keep_lower_bound: false,
+        pmp_reference,
+    };
+    assert_eq!(run(args(true, out.clone()), &Global { quiet: true }).unwrap(), 0);
+    let df = corridor_pipeline::io::read_parquet(&out.join("savings.parquet")).unwrap();
+    let col = |name: &str| df.column(name).unwrap().f64().unwrap().get(0).unwrap();
+    let (rel_pmp, rel_opt) = (col("rel_to_pmp"), col("rel_to_optimum"));
+    assert!((1.0..1.05).contains(&rel_pmp), "MPC at {rel_pmp} of the PMP");
+    assert!((col("pmp_energy_net_j") * rel_pmp - col("energy_net_j")).abs() < 1.0);
+    assert!(rel_opt.is_finite());
+    let curve = corridor_pipeline::io::read_parquet(&out.join("pmp_curve.parquet")).unwrap();
+    assert_eq!(curve.height(), 7);
+    for name in ["beta_w", "trip_time_s", "energy_net_j", "status", "open_sections"] {
+        assert!(curve.column(name).is_ok(), "pmp_curve.parquet lacks `{name}`");
+    }
+    let md = std::fs::read_to_string(out.join("savings.md")).unwrap();
+    assert!(md.contains("Against the PMP"), "{md}");
+    // without the flag: no PMP solve, the columns are there and empty
+    let plain = std::env::temp_dir().join(format!("corridor-tests-{}-mpc-plain", std::process::id()));
+    assert_eq!(run(args(false, plain.clone()), &Global { quiet: true }).unwrap(), 0);
+    let df = corridor_pipeline::io::read_parquet(&plain.join("savings.parquet")).unwrap();
+    assert!(df.column("rel_to_pmp").unwrap().f64().unwrap().get(0).is_none_or(f64::is_nan));
+    assert!(!plain.join("pmp_curve.parquet").exists());
+    let _ = std::fs::remove_dir_all(&out);
+    let _ = std::fs::remove_dir_all(&plain);
+}
