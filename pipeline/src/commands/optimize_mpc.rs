@@ -74,7 +74,8 @@ pub struct Args {
     /// Also measure every run against the PMP of `optimize pmp` (thesis 4.3) swept over the same
     /// β as the offline optimum: `rel_to_pmp`, `pmp_energy_net_j`, `pmp_interpolated` in
     /// `savings.parquet`, `pmp_curve.parquet` (each run's status and open sections). Seven PMP
-    /// solves of the whole cycle: about 2 minutes on Urban Delivery with regeneration, release.
+    /// solves of the whole cycle (Urban Delivery with regeneration, three horizons: the whole
+    /// command 80 s with it, release).
     #[arg(long)]
     pub pmp_reference: bool,
 }
