@@ -766,7 +766,7 @@ impl Section<'_> {
             let rem = len * (1.0 - frac);
             let nsub = (rem / self.h_max).ceil().max(1.0) as usize;
             let h = rem / nsub as f64;
-            let g = self.slopes[w];
+            let slope = self.slopes[w];
             let beta = 0.5 * (self.beta.at(i) + self.beta.at(i + 1));
             for sub in 0..nsub {
                 // one RK4 step of (4.1) and (4.22) over h from (k, p) with the control of the
@@ -776,9 +776,9 @@ impl Section<'_> {
                     let f = |k: f64, p: f64| -> (f64, f64) {
                         if forced_full_power {
                             let kk = k.max(1.0);
-                            (self.force.max_tractive_force(kk) + self.force.environment_force_on(kk, g), 0.0)
+                            (self.force.max_tractive_force(kk) + self.force.environment_force_on(kk, slope), 0.0)
                         } else {
-                            rhs_held(self.force, self.regen, beta, g, k, p, rep)
+                            rhs_held(self.force, self.regen, beta, slope, k, p, rep)
                         }
                     };
                     let (a1, b1) = f(k, p);
@@ -1334,10 +1334,11 @@ fn backfill_full_power_psi(sec: &Section, b: &mut Built) {
                 let h = sec.s(y) - sec.s(y - 1);
                 let kbar = 0.5 * (b.k[y] + b.k[y - 1]).max(1.0);
                 let beta = 0.5 * (sec.beta.at(i) + sec.beta.at(i + 1));
-                let (_, d1) = rhs(sec.force, sec.regen, beta, sec.force.slope_forces(sec.c.grade[i]), kbar, 1.0 + 1e-12);
-                let (_, d2) = rhs(sec.force, sec.regen, beta, sec.force.slope_forces(sec.c.grade[i]), kbar, 2.0);
+                let slope = sec.slopes[y - 1];
+                let (_, d1) = rhs(sec.force, sec.regen, beta, slope, kbar, 1.0 + 1e-12);
+                let (_, d2) = rhs(sec.force, sec.regen, beta, slope, kbar, 2.0);
                 let a = (d2 - d1) / (1.0 - 1e-12);
-                let (_, dpsi) = rhs(sec.force, sec.regen, beta, sec.force.slope_forces(sec.c.grade[i]), kbar, psi.max(1.0 + 1e-12));
+                let (_, dpsi) = rhs(sec.force, sec.regen, beta, slope, kbar, psi.max(1.0 + 1e-12));
                 psi -= h * dpsi;
                 phi -= h * a * phi;
                 y -= 1;

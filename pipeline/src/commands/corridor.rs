@@ -109,7 +109,7 @@ pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
     }
     let settings_json = serde_json::json!({
         "corridor": &st,
-        "lower_bound": if args.cap_lower_bound { crate::corridor::lower_bound_policy(false) } else { crate::corridor::lower_bound_policy(true) },
+        "lower_bound": crate::corridor::lower_bound_policy(!args.cap_lower_bound),
         "cycle": args.cycle.display().to_string(),
         "stats": args.stats.display().to_string(),
         "vehicle": &args.vehicle,

@@ -271,6 +271,7 @@ pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
 
     let curve = offline_curve(&corridor, &model, &base, g.quiet)?;
     let pmp = if args.pmp_reference { Some(pmp_curve(&corridor, &model, &base, g.quiet)?) } else { None };
+    let offline_points: Vec<(f64, f64)> = curve.iter().map(|c| (c.0, c.1)).collect();
     let pmp_points: Option<Vec<(f64, f64)>> = pmp.as_ref().map(|p| p.iter().map(|x| (x.trip_time_s, x.energy_net_j)).collect());
     let tag = if args.regen { "regen" } else { "noregen" };
     let mut rows = Vec::new();
@@ -290,7 +291,7 @@ pub fn run(args: Args, g: &crate::cli::Global) -> anyhow::Result<i32> {
         })
         .with_context(|| format!("closed loop with horizon {h} m"))?;
         pb.finish_and_clear();
-        let (opt, inside) = energy_at(&curve.iter().map(|c| (c.0, c.1)).collect::<Vec<_>>(), run.trip_time_s);
+        let (opt, inside) = energy_at(&offline_points, run.trip_time_s);
         let at_pmp = pmp_points.as_ref().map(|p| energy_at(p, run.trip_time_s));
         let settings_json = serde_json::json!({
             "mpc": st, "corridor": { "dv_kmh": args.dv_kmh, "nsigma": args.nsigma, "lower_bound": lower_bound, "lower_bound_capped": cap },
