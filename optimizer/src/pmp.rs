@@ -3072,6 +3072,41 @@ pub(crate) mod urban {
         solved_at_most_dp_in_1_m_steps((1.0, 2.0), 22, 110.7, true);
     }
 
+    /// Section 0 of the (2 km/h, 0.5) corridor at v_s = 52.425 km/h with regeneration (a run of
+    /// the study's sweep): partial power holds K_l at 66 km/h down a 0.8 % slope to 352 m, where
+    /// both bounds start to fall to 61–65 km/h; the truck must be at or below K_u's corner
+    /// (65 km/h, 421 m). Above K_sr (v_s γ_r^(−1/3) = 59 km/h) ψ' > 0 at ψ = γ_r on a coast
+    /// ((4.22): c_a (γ_r − (v_s/v)³) > 0), so ψ only rises through γ_r and braking cannot follow
+    /// a coast off the bounds: the extremal leaves K_l at the plateau's end with ψ jumping down
+    /// (4.32, h_K = +1) into full regeneration for 5 m, then coasts (ψ crossing γ_r upward) to
+    /// K_u's corner, where ψ jumps up. The links had coasted first and braked late, from
+    /// 415 m, and ψ of the coast sat 0.003 below γ_r (`approximate`); slower earlier is also
+    /// cheaper there (85 J below the DP on 340–430 m, 2.0 kJ over the section, against 1.9 kJ
+    /// before). A corner's two-arc link now also tries every free arc off K_l where t rides K_l.
+    #[test]
+    fn full_regeneration_leaves_the_end_of_a_lower_plateau_before_a_coast_to_a_corner_of_k_u() {
+        let (p, _) = solved_at_most_dp((2.0, 0.5), 0, 52.425, true);
+        let (c, _) = urban_corridor(2.0, 0.5);
+        let part = c.sections(0, 0);
+        let at = |s: f64| part.s_m.iter().position(|&x| x >= s).unwrap();
+        assert!((at(352.0)..at(356.0)).all(|i| p.regime[i] == crate::pmp::Regime::FullRegen), "full regeneration off K_l at 352 m: {:?}", &p.regime[at(350.0)..at(360.0)]);
+        assert!((at(362.0)..at(418.0)).all(|i| p.regime[i] == crate::pmp::Regime::Coasting), "a coast to K_u's corner: {:?}", &p.regime[at(362.0)..at(418.0)]);
+    }
+
+    /// Section 24 of the (2 km/h, 0.5) corridor at v_s = 52.425 km/h with regeneration (a run of
+    /// the study's sweep): a launch, a coast that grazes K_l at 23 010 m (ψ jumps down there,
+    /// 4.32) and runs down a 3–4 % slope onto K_u = 28 km/h at 23 071 m, where full regeneration
+    /// along the regeneration envelope starts. Below K_sr ψ falls along the coast, and the coast
+    /// must arrive with ψ = γ_r: at a touch of K_u ψ may only jump up, and full regeneration
+    /// after it needs ψ ≤ γ_r. The rebuild of ψ took the coast between the two touches alone and
+    /// started it at the first value inside its band (ψ 0.705 at K_u, 0.0045 above γ_r,
+    /// `approximate`); a free piece now also keeps the band of the free piece after it in reach
+    /// through the jump that the touch between them allows.
+    #[test]
+    fn a_coast_that_touches_k_u_where_full_regeneration_starts_arrives_at_gamma_r() {
+        solved_at_most_dp((2.0, 0.5), 24, 52.425, true);
+    }
+
     /// Section 3 of the (2 km/h, 1) corridor at v_s = 77.4 km/h with regeneration (a run of the
     /// study's sweep) in 1 m steps stays `approximate`, but for the last metres before its stop
     /// only: the rebuild over the whole section is off by 0.004 at 3207 m, 9 m before it. The

@@ -1126,6 +1126,14 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
                         }
                         cands.extend(le.map(|x| (true, x.0)).filter(|x| x.1.is_finite()));
                         cands.extend(re.map(|x| (false, x.0)).filter(|x| x.1.is_finite()));
+                        // (a free piece after it, not solved yet: ψ arriving at the touch
+                        // between them must leave a jump of the sign 4.32 allows there into
+                        // that piece's band — a coast that touches K_u at the point where full
+                        // regeneration starts arrives with ψ = γ_r, not above it)
+                        let next_band = (j + 1 < pieces && re.is_some_and(|x| x.0.is_nan())).then(|| (band(b.regime[v]), cuts[j + 1].1));
+                        if let Some(((lo_n, hi_n), _)) = next_band {
+                            cands.extend([lo_n, hi_n].into_iter().filter(|x| x.is_finite()).map(|x| (false, x)));
+                        }
                         let solve = |seg: &mut [f64], (from_left, c0): (bool, f64)| {
                             if from_left {
                                 seg[0] = c0;
@@ -1147,6 +1155,11 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
                             }
                             if let Some((nb, side)) = re.filter(|x| x.0.is_finite()) {
                                 worst_c = worst_c.max(jump_violation(seg[v - u], nb, side).abs());
+                            }
+                            if let Some(((lo_n, hi_n), side)) = next_band {
+                                let at = seg[v - u];
+                                let short = if side > 0.0 { at - hi_n } else if side < 0.0 { lo_n - at } else { (lo_n - at).max(at - hi_n) };
+                                worst_c = worst_c.max(short.max(0.0));
                             }
                             // (a NaN violation is never the best; the first candidate stands then)
                             if worst_c < best.0 || best.1 .1.is_nan() {
@@ -1672,7 +1685,14 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                 if ia == ib {
                     continue;
                 }
-                if !same(integrate(sec, sw - 1, t[sw - 1], false, ua), t[sw]) || same(integrate(sec, sw, t[sw], false, ua), t[sw + 1]) {
+                // (or any free arc leaving K_l at sw, where t rides K_l up to sw: ψ may jump
+                // down there, 4.32 with h_K = +1 — full regeneration off the end of a plateau
+                // of K_l where v_lo starts to fall, faster than the regenerative limit can
+                // follow, coasting after it to a corner of K_u ahead: above K_sr ψ only rises
+                // through γ_r, so the braking comes first)
+                let leaves_lower = (t[sw] - sec.path.k_lo[sw]).abs() <= 1e-9 * t[sw].max(1.0) + 1e-6 && (t[sw - 1] - sec.path.k_lo[sw - 1]).abs() <= 1e-9 * t[sw - 1].max(1.0) + 1e-6;
+                let own = same(integrate(sec, sw - 1, t[sw - 1], false, ua), t[sw]);
+                if !(own || leaves_lower) || same(integrate(sec, sw, t[sw], false, ua), t[sw + 1]) {
                     continue;
                 }
                 let mut side = if sw >= first { (t[sw] - at(sw)).signum() } else { f64::NAN };
