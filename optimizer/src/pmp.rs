@@ -3128,6 +3128,25 @@ pub(crate) mod urban {
         }
     }
 
+    /// Section 9 of the (1 km/h, 2) corridor at v_s = 102.375 km/h with regeneration (a run of
+    /// the study's sweep), a 72 m crawl at 12 km/h: the builder calls it `solved`, its ψ fails
+    /// the check by 0.17 at the launch (ψ at the grid point before full power meets K_u inside
+    /// the interval, against the label after it), and the whole section's rebuild is 0.003 off
+    /// at the stop. An open section reports the ψ that meets the conditions better whoever
+    /// wrote it, a builder's `solved` as much as a link's: it reported the 0.17.
+    #[test]
+    fn a_builders_solved_that_fails_the_check_reports_the_better_rebuild() {
+        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
+        let (c, force) = urban_corridor(1.0, 2.0);
+        let part = c.sections(9, 9);
+        let beta = Beta::Constant(force.beta_for_speed(102.375 / 3.6));
+        let p = pmp::solve(&part, &force, &PmpSettings::new(beta, true)).unwrap();
+        match p.sections[0].status {
+            SectionStatus::Approximate { at_s_m, residual } => assert!(residual.abs() < 0.01 && at_s_m > 5900.0, "ψ {residual} off at {at_s_m} m"),
+            ref s => panic!("expected the section open at its stop, got {s:?}"),
+        }
+    }
+
     /// Section 25 of the broad (6 km/h, 1) corridor at v_s = 60.75 km/h with regeneration (a
     /// run of the study's sweep), 23 136–27 816 m: K_l falls from 63 to 37 km/h over 2 km of
     /// 1–4 % descents while K_u stays at 91 km/h. The DP leaves K_l at 24 990 m and coasts

@@ -38,8 +38,9 @@
 //! of the trajectory the corner itself lies on), then forward from the corner (a touch
 //! exactly on the corner, the switch onto it inside an interval; where that arc never meets
 //! the trajectory, the trajectory's own arc before a switch continued until it meets the arc
-//! from the corner, or the arc from the corner riding K_l backward where it would fall below
-//! it); the anchor path held from where the trajectory leaves it downward (or from below it,
+//! from the corner — or any free arc leaving K_l where the trajectory rides it, ψ jumping down
+//! there: above K_sr ψ only rises through γ_r, so braking comes before a coast, not after it —
+//! or the arc from the corner riding K_l backward where it would fall below it); the anchor path held from where the trajectory leaves it downward (or from below it,
 //! where full power reaches it within the interval), then a coast from any point of it back
 //! onto the trajectory, up to [`HOLD_COAST_M`] long (a coast off K_u later than the one a
 //! run-up's exits allow); an arc to the anchor K_s (or,
@@ -252,7 +253,24 @@ pub(super) fn close_psi(sec: &Section, b: &mut Built) {
             let refined = rec.is_none().then(|| refine_exits(sec, &whole)).flatten().filter(|r| r.status == SectionStatus::Solved && verify(sec, r).is_none());
             match refined {
                 Some(r) => *b = r,
-                None => b.status = SectionStatus::Approximate { at_s_m: sec.s(w), residual },
+                None => {
+                    b.status = SectionStatus::Approximate { at_s_m: sec.s(w), residual };
+                    // (a builder's `solved` that fails the check is open as much as a link's:
+                    // the rebuild's ψ is kept where it meets the conditions better, by its own
+                    // account and the check's — a crawl whose builder compared ψ at the grid
+                    // point before a meeting inside an interval with the label after it, 0.17
+                    // off at the launch, where the whole section's rebuild is 0.003 off at the
+                    // stop)
+                    if let Some((res, wr)) = rec {
+                        let (res, wr) = match verify(sec, &whole) {
+                            Some((rv, wv)) if rv.abs() > res.abs() => (rv, wv),
+                            _ => (res, wr),
+                        };
+                        if res.abs() < residual.abs() {
+                            *b = Built { status: SectionStatus::Approximate { at_s_m: sec.s(wr), residual: res }, ..whole.clone() };
+                        }
+                    }
+                }
             }
         }
     }
@@ -906,7 +924,9 @@ fn keep_worst(worst: &mut Option<(f64, usize)>, res: f64, w: usize) {
 /// with the sign of 4.32, so each piece has its own solution. A piece is fixed by an end that
 /// continues a partial arc off the bounds (ψ continuous there), else by an internal switch (ψ
 /// at the threshold between the two regimes); a piece with neither takes the start value that
-/// best meets its band and the jump signs at its ends. Ends on a bound may jump with the sign
+/// best meets its band and the jump signs at its ends (and, before a free piece not solved yet,
+/// leaves a jump of the allowed sign into that piece's band: a coast that touches K_u where
+/// full regeneration starts arrives with ψ = γ_r). Ends on a bound may jump with the sign
 /// of 4.32, ends at a stop are free. Returns the worst violation beyond [`PSI_TOL`] (band,
 /// switch threshold, the other closed end or the sign of a jump) and where.
 fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option<(f64, usize)> {
