@@ -3107,25 +3107,40 @@ pub(crate) mod urban {
         solved_at_most_dp((2.0, 0.5), 24, 52.425, true);
     }
 
-    /// Section 3 of the (2 km/h, 1) corridor at v_s = 77.4 km/h with regeneration (a run of the
-    /// study's sweep) in 1 m steps stays `approximate`, but for the last metres before its stop
-    /// only: the rebuild over the whole section is off by 0.004 at 3207 m, 9 m before it. The
-    /// status used to say ψ was 0.9 off at 1871 m: the links' rebuild over their own stretch
-    /// took the interval where the launch's full power meets K_l's plateau for a coast. An open
-    /// section now keeps the whole section's rebuild where it violates the conditions less, so
-    /// the reported residual is within the change tolerance (0.02) of the necessary-condition
-    /// check.
+    /// Section 22 of the (4 km/h, 0.5) corridor at v_s = 44.1 km/h with regeneration (a run of
+    /// the study's sweep) in 1 m steps stays `approximate`: near-singular full regeneration down
+    /// a 4 % hill, ψ within 0.004 of γ_r for 250 m. The status used to say ψ was 0.70 off: the
+    /// links' rebuild over their own stretch reported its worst point where the whole
+    /// section's rebuild is 0.004 off. An open section now keeps the whole section's rebuild
+    /// where it violates the conditions less, so the reported residual is within the change
+    /// tolerance (0.02) of the necessary-condition check. (Until session 16 this test ran on
+    /// section 3 of the (2 km/h, 1) corridor at 77.4 km/h, 0.9 → 0.004 off by the same rule; that
+    /// section closes now, `a_meeting_that_jumps_onto_the_grids_point_closes_the_stop_approach`.)
     #[test]
     fn an_open_section_reports_the_rebuild_that_meets_the_conditions_best() {
         use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
-        let (c, force) = urban_corridor(2.0, 1.0);
-        let part = c.sections(3, 3);
-        let beta = Beta::Constant(force.beta_for_speed(77.4 / 3.6));
+        let (c, force) = urban_corridor(4.0, 0.5);
+        let part = c.sections(22, 22);
+        let beta = Beta::Constant(force.beta_for_speed(44.1 / 3.6));
         let p = pmp::solve(&part, &force, &PmpSettings { h_max_m: 1.0, ..PmpSettings::new(beta, true) }).unwrap();
         match p.sections[0].status {
             SectionStatus::Approximate { at_s_m, residual } => assert!(residual.abs() < 0.02, "ψ {residual} off at {at_s_m} m"),
-            ref s => panic!("expected the section open near its stop, got {s:?}"),
+            ref s => panic!("expected the section open on the hill, got {s:?}"),
         }
+    }
+
+    /// Section 3 of the (2 km/h, 1) corridor at v_s = 77.4 km/h with regeneration (a run of the
+    /// study's sweep) in 1 m steps: partial power on K_u at 19 km/h up a 1.8 % climb, a coast
+    /// off it at 3191 m, full regeneration where ψ reaches γ_r, and K_u's fall into the stop at
+    /// 3216 m met where regeneration alone can follow it (3214 m). The grid's switch into full
+    /// regeneration sat 0.2 m from where ψ meets γ_r (0.004 off). Shooting the exit along K_u,
+    /// the meeting jumps across the bracket from two points late (the arc runs under K_u into
+    /// the last metre) onto the grid's point exactly: the end of the bracket that meets there is
+    /// the root, where the shot took the bracket's middle and gave up. `solved`, 4.5 kJ below
+    /// the DP.
+    #[test]
+    fn a_meeting_that_jumps_onto_the_grids_point_closes_the_stop_approach() {
+        solved_at_most_dp_in_1_m_steps((2.0, 1.0), 3, 77.4, true);
     }
 
     /// Section 9 of the (1 km/h, 2) corridor at v_s = 102.375 km/h with regeneration (a run of

@@ -289,7 +289,9 @@ pub(super) fn close_psi(sec: &Section, b: &mut Built) {
 /// (ψ may jump up onto K_u there, 4.32) the exit is shot so that the second arc meets the
 /// point the grid's arc met instead (an arc that meets the bound before its switch meets it
 /// too early; a root more than an interval from that point is a jump between an arc that
-/// passes under the bound and one that meets it metres before, no root). A single arc into an
+/// passes under the bound and one that meets it metres before, no root; where the meeting
+/// jumps across the bracket onto the grid's point itself, the end of the bracket that meets
+/// there is the root). A single arc into an
 /// open meeting (full regeneration onto K_u before a stop) is shot where ψ would leave its
 /// band before the meeting, to meet the band's edge there. Where a closed meeting's bracket
 /// holds no root but a jump of the meeting point, the exit is shot to the tangent on the way
@@ -522,9 +524,12 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
                 }
                 // (an open meeting's root lies between an arc that meets and one that does not:
                 // the end of the bracket that meets)
+                // (or the end that meets where the grid's arc met, where both ends meet: a
+                // meeting that jumps across the bracket from two points late onto that point —
+                // near a stop, where K_u falls almost as fast as full regeneration brakes)
                 match [0.5 * (u + v), u, v].into_iter().find(|&x| shoot(x).is_some()) {
                     Some(x) if root(x) => shoot(x).map(|s| (x, s)),
-                    _ => fallback(),
+                    _ => [u, v].into_iter().find(|&x| root(x)).and_then(|x| shoot(x).map(|s| (x, s))).or_else(fallback),
                 }
             }
             None => fallback(),
