@@ -40,7 +40,8 @@
 //! the trajectory, the trajectory's own arc before a switch continued until it meets the arc
 //! from the corner — or any free arc leaving K_l where the trajectory rides it, ψ jumping down
 //! there: above K_sr ψ only rises through γ_r, so braking comes before a coast, not after it —
-//! or the arc from the corner riding K_l backward where it would fall below it); the anchor path held from where the trajectory leaves it downward (or from below it,
+//! or the arc from the corner riding K_l backward where it would fall below it); the anchor
+//! path held from where the trajectory leaves it downward (or from below it,
 //! where full power reaches it within the interval), then a coast from any point of it back
 //! onto the trajectory, up to [`HOLD_COAST_M`] long (a coast off K_u later than the one a
 //! run-up's exits allow); an arc to the anchor K_s (or,
@@ -1705,17 +1706,18 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         let mut best: Option<(usize, Vec<f64>, f64, f64)> = None; // (sw, head, cost, gain to the corner)
         // (the switch may lie a little before the back arc's earliest point, where that arc
         // leaves the corridor: t's arc continued from it meets the back arc inside its span)
+        let on_lower = |w: usize| (t[w] - sec.path.k_lo[w]).abs() <= 1e-9 * t[w].max(1.0) + 1e-6;
         for sw in first.saturating_sub(TWO_ARC_LEAD).max(1)..c {
+            // (or any free arc leaving K_l at sw, where t rides K_l up to sw: ψ may jump down
+            // there, 4.32 with h_K = +1 — full regeneration off the end of a plateau of K_l
+            // where v_lo starts to fall faster than the regenerative limit can follow, coasting
+            // after it to a corner of K_u ahead: above K_sr ψ only rises through γ_r, so the
+            // braking comes first)
+            let leaves_lower = on_lower(sw) && on_lower(sw - 1);
             for (ia, &ua) in free_arcs.iter().enumerate() {
                 if ia == ib {
                     continue;
                 }
-                // (or any free arc leaving K_l at sw, where t rides K_l up to sw: ψ may jump
-                // down there, 4.32 with h_K = +1 — full regeneration off the end of a plateau
-                // of K_l where v_lo starts to fall, faster than the regenerative limit can
-                // follow, coasting after it to a corner of K_u ahead: above K_sr ψ only rises
-                // through γ_r, so the braking comes first)
-                let leaves_lower = (t[sw] - sec.path.k_lo[sw]).abs() <= 1e-9 * t[sw].max(1.0) + 1e-6 && (t[sw - 1] - sec.path.k_lo[sw - 1]).abs() <= 1e-9 * t[sw - 1].max(1.0) + 1e-6;
                 let own = same(integrate(sec, sw - 1, t[sw - 1], false, ua), t[sw]);
                 if !(own || leaves_lower) || same(integrate(sec, sw, t[sw], false, ua), t[sw + 1]) {
                     continue;
