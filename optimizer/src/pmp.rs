@@ -2350,6 +2350,21 @@ pub(crate) mod urban {
         assert_at_most_dp(&p, &d);
     }
 
+    /// Section `sec` of the Urban Delivery corridor (v∆, nΣ) solved alone with regeneration at
+    /// a constant β of v_s (km/h) in steps of `h_max_m`, expected `approximate`: where and by how
+    /// much ψ does not close (m, residual).
+    fn open_section_with_regen((dv, ns): (f64, f64), sec: u32, vs_kmh: f64, h_max_m: f64) -> (f64, f64) {
+        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
+        let (c, force) = urban_corridor(dv, ns);
+        let part = c.sections(sec, sec);
+        let beta = Beta::Constant(force.beta_for_speed(vs_kmh / 3.6));
+        let p = pmp::solve(&part, &force, &PmpSettings { h_max_m, ..PmpSettings::new(beta, true) }).unwrap();
+        match p.sections[0].status {
+            SectionStatus::Approximate { at_s_m, residual } => (at_s_m, residual),
+            ref s => panic!("expected section {sec} open, got {s:?}"),
+        }
+    }
+
     /// The PMP's cost (4.12) at most 10⁻⁴ above the direct reference's.
     fn assert_at_most_dp(p: &crate::pmp::PmpSolution, d: &crate::pmp::PmpSolution) {
         let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
@@ -3118,15 +3133,8 @@ pub(crate) mod urban {
     /// section closes now, `a_meeting_that_jumps_onto_the_grids_point_closes_the_stop_approach`.)
     #[test]
     fn an_open_section_reports_the_rebuild_that_meets_the_conditions_best() {
-        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
-        let (c, force) = urban_corridor(4.0, 0.5);
-        let part = c.sections(22, 22);
-        let beta = Beta::Constant(force.beta_for_speed(44.1 / 3.6));
-        let p = pmp::solve(&part, &force, &PmpSettings { h_max_m: 1.0, ..PmpSettings::new(beta, true) }).unwrap();
-        match p.sections[0].status {
-            SectionStatus::Approximate { at_s_m, residual } => assert!(residual.abs() < 0.02, "ψ {residual} off at {at_s_m} m"),
-            ref s => panic!("expected the section open on the hill, got {s:?}"),
-        }
+        let (at_s_m, residual) = open_section_with_regen((4.0, 0.5), 22, 44.1, 1.0);
+        assert!(residual.abs() < 0.02, "ψ {residual} off at {at_s_m} m");
     }
 
     /// Section 3 of the (2 km/h, 1) corridor at v_s = 77.4 km/h with regeneration (a run of the
@@ -3151,15 +3159,8 @@ pub(crate) mod urban {
     /// wrote it, a builder's `solved` as much as a link's: it reported the 0.17.
     #[test]
     fn a_builders_solved_that_fails_the_check_reports_the_better_rebuild() {
-        use crate::pmp::{self, Beta, PmpSettings, SectionStatus};
-        let (c, force) = urban_corridor(1.0, 2.0);
-        let part = c.sections(9, 9);
-        let beta = Beta::Constant(force.beta_for_speed(102.375 / 3.6));
-        let p = pmp::solve(&part, &force, &PmpSettings::new(beta, true)).unwrap();
-        match p.sections[0].status {
-            SectionStatus::Approximate { at_s_m, residual } => assert!(residual.abs() < 0.01 && at_s_m > 5900.0, "ψ {residual} off at {at_s_m} m"),
-            ref s => panic!("expected the section open at its stop, got {s:?}"),
-        }
+        let (at_s_m, residual) = open_section_with_regen((1.0, 2.0), 9, 102.375, crate::pmp::default_h_max());
+        assert!(residual.abs() < 0.01 && at_s_m > 5900.0, "ψ {residual} off at {at_s_m} m");
     }
 
     /// Section 25 of the broad (6 km/h, 1) corridor at v_s = 60.75 km/h with regeneration (a

@@ -229,6 +229,8 @@ pub(super) fn close_psi(sec: &Section, b: &mut Built) {
     relabel(sec, &mut whole, 0, n - 1);
     let rec = reconstruct_psi(sec, &mut whole, 0, n - 1);
     if cfg!(test) && std::env::var("PMP_TRACE").is_ok() { eprintln!("close_psi: reconstruction {:?}", rec.map(|(r, w)| (r, sec.s(w)))); }
+    // the rebuild's ψ and regimes, open with residual `res` at point w
+    let open_rebuild = |res: f64, w: usize| Built { status: SectionStatus::Approximate { at_s_m: sec.s(w), residual: res }, ..whole.clone() };
     if rec.is_none() {
         *b = whole.clone();
     } else if let Some(refined) = refine_exits(sec, &whole) {
@@ -240,7 +242,7 @@ pub(super) fn close_psi(sec: &Section, b: &mut Built) {
         // reported ψ 0.9 off at the launch where the whole section's rebuild is off by 0.004
         // only, in the last metres before the stop)
         if residual != -1.0 && res.abs() < residual.abs() {
-            *b = Built { status: SectionStatus::Approximate { at_s_m: sec.s(w), residual: res }, ..whole.clone() };
+            *b = open_rebuild(res, w);
         }
     }
     if b.status == SectionStatus::Solved {
@@ -268,7 +270,7 @@ pub(super) fn close_psi(sec: &Section, b: &mut Built) {
                             _ => (res, wr),
                         };
                         if res.abs() < residual.abs() {
-                            *b = Built { status: SectionStatus::Approximate { at_s_m: sec.s(wr), residual: res }, ..whole.clone() };
+                            *b = open_rebuild(res, wr);
                         }
                     }
                 }
