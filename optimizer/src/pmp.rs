@@ -3064,6 +3064,31 @@ pub(crate) mod urban {
         solved_at_most_dp_in_1_m_steps((2.0, 2.0), 19, 94.05, true);
     }
 
+    /// Section 16 of the narrow (1 km/h, 1) corridor at v_s = 94.05 km/h with regeneration (a
+    /// run of the study's sweep) in 1 m steps: K_u at 20 km/h held by partial regeneration
+    /// down a 1.9 % slope, then its straight fall into the stop at 10 644 m (44.9 kJ per metre).
+    /// At this β (116 kW > γ_r P_br,max) ψ falls through 0 on full regeneration, and a full
+    /// regeneration off K_u that meets the fall where holding it needs friction must arrive
+    /// with ψ = 0 (4.32 allows no jump down onto K_u); every such arc arrives with ψ above 0,
+    /// the last one (which meets it where P/v catches up with its fall, 10 642.5 m) with 0.008.
+    /// That arc is the extremal: tangent to K_u there, it rides K_u by regeneration alone, ψ
+    /// jumping up onto γ_r. `refine_exits` met arcs only at the grid's points and saw the
+    /// arcs 1 m earlier pass under K_u to the stop; it now finds a meeting inside a step where
+    /// the arc turns against the bound and shoots the exit to the tangent (10 628.43 m). Before,
+    /// the section was `approximate` (ψ 0.22 off where its arc met the friction stretch at
+    /// 10 641 m), 1.8 kJ below the DP; now `solved`, 3.5 kJ below, no friction in its last
+    /// metres.
+    #[test]
+    fn full_regeneration_into_a_stop_touches_k_u_where_regeneration_alone_can_follow_its_fall() {
+        use crate::pmp::Regime;
+        let (p, d) = solved_section_and_its_reference_at((1.0, 1.0), 16, |_, force| crate::pmp::Beta::Constant(force.beta_for_speed(94.05 / 3.6)), true, 1.0);
+        assert_at_most_dp(&p, &d);
+        let (c, _) = urban_corridor(1.0, 1.0);
+        let part = c.sections(16, 16);
+        let last = (0..part.len()).filter(|&i| part.s_m[i] >= 10_630.0 && i + 1 < part.len()).map(|i| p.regime[i]).collect::<Vec<_>>();
+        assert!(last.iter().all(|r| matches!(r, Regime::FullRegen | Regime::PartialRegen)), "regeneration alone into the stop: {last:?}");
+    }
+
     /// Section 18 of the narrow (1 km/h, 0.5) corridor at v_s = 69.075 km/h with regeneration
     /// (a run of the study's sweep) in 1 m steps: a launch along K_l, full power off it to
     /// 10 794 m, a coast, full regeneration from where ψ meets γ_r, meeting K_u where it falls
@@ -3151,16 +3176,56 @@ pub(crate) mod urban {
         solved_at_most_dp_in_1_m_steps((2.0, 1.0), 3, 77.4, true);
     }
 
-    /// Section 9 of the (1 km/h, 2) corridor at v_s = 102.375 km/h with regeneration (a run of
-    /// the study's sweep), a 72 m crawl at 12 km/h: the builder calls it `solved`, its ψ fails
-    /// the check by 0.17 at the launch (ψ at the grid point before full power meets K_u inside
-    /// the interval, against the label after it), and the whole section's rebuild is 0.003 off
-    /// at the stop. An open section reports the ψ that meets the conditions better whoever
-    /// wrote it, a builder's `solved` as much as a link's: it reported the 0.17.
+    /// Section 15 of the (1 km/h, 2) corridor at v_s = 102.375 km/h with regeneration in the
+    /// default steps: the builder calls it `solved` and its ψ fails the check by 0.0066; the
+    /// whole section's rebuild is 0.0038 off at 9060 m. An open section reports the ψ that
+    /// meets the conditions better whoever wrote it, a builder's `solved` as much as a link's.
+    /// (Until session 17 this test ran on section 9 of the same corridor, 0.17 at the launch
+    /// against 0.003 at the stop; that section closes now,
+    /// `a_coast_into_full_regeneration_touches_k_u_where_regeneration_alone_can_follow_its_fall`.)
     #[test]
     fn a_builders_solved_that_fails_the_check_reports_the_better_rebuild() {
-        let (at_s_m, residual) = open_section_with_regen((1.0, 2.0), 9, 102.375, crate::pmp::default_h_max());
-        assert!(residual.abs() < 0.01 && at_s_m > 5900.0, "ψ {residual} off at {at_s_m} m");
+        let (at_s_m, residual) = open_section_with_regen((1.0, 2.0), 15, 102.375, crate::pmp::default_h_max());
+        assert!(residual.abs() < 0.005, "ψ {residual} off at {at_s_m} m");
+    }
+
+    /// Section 9 of the (1 km/h, 2) corridor at v_s = 102.375 km/h with regeneration (a run of
+    /// the study's sweep) in 1 m steps, a 72 m crawl at 12 km/h: partial power on K_u up a
+    /// 2.5 % climb, a coast off it, full regeneration where ψ reaches γ_r, and K_u's straight
+    /// fall into the stop at 5928 m (44.4 kJ per metre). Uphill, full regeneration falls
+    /// faster than K_u from 5925.8 m on; an arc that meets K_u before that point arrives where
+    /// holding it needs friction (ψ = 0, no jump down onto it by 4.32), one that meets it
+    /// later passes under it to the stop. The extremal touches K_u there and rides it by
+    /// regeneration alone, ψ jumping up from 0.53 onto γ_r. `refine_exits` shot the run to
+    /// meet the grid's point 5926 m (ψ 0.0028 above γ_r where full regeneration starts); it
+    /// now shoots the exit (5923.21 m) to that tangent, found inside a step where the arc
+    /// turns against the bound. `solved`; before, `approximate`.
+    #[test]
+    fn a_coast_into_full_regeneration_touches_k_u_where_regeneration_alone_can_follow_its_fall() {
+        solved_at_most_dp_in_1_m_steps((1.0, 2.0), 9, 102.375, true);
+    }
+
+    /// The same crawl at v_s = 110.7 km/h (a run of the study's sweep), in 1 m steps: the
+    /// builder's coast off K_u switches to full regeneration 1.5 m on, inside a metre whose mean
+    /// force is partial regeneration, 3 % above K_u's fall; `relabel` called that metre a
+    /// partial arc off the bounds, which (4.29) has only on K_u or at K_sr, and the rebuild
+    /// jumped ψ from 1 to γ_r there (0.3 off; the status reported the builder's 0.21 at the
+    /// launch). Such a metre now carries the coast before the switch, which the rebuild splits
+    /// inside it: `solved`.
+    #[test]
+    fn partial_regeneration_off_the_bounds_is_a_switch_between_a_coast_and_full_regeneration() {
+        solved_at_most_dp_in_1_m_steps((1.0, 2.0), 9, 110.7, true);
+    }
+
+    /// Section 13 of the (2 km/h, 2) corridor at v_s = 60.75 km/h with regeneration in 1 m
+    /// steps, a 24 m crawl with the same fall of K_u into its stop: the shot coast switches to
+    /// full regeneration 0.01 m past 7305 m and touches K_u at 7306.26 m. The metre of the
+    /// switch, by its mean force full regeneration, began the second arc at the grid point with
+    /// ψ 0.0021 above γ_r; it now carries the coast, split at the switch: `solved`, its cost
+    /// 0.002 % above the DP's.
+    #[test]
+    fn the_metre_of_a_shot_switch_carries_the_arc_before_it() {
+        solved_at_most_dp_in_1_m_steps((2.0, 2.0), 13, 60.75, true);
     }
 
     /// Section 25 of the broad (6 km/h, 1) corridor at v_s = 60.75 km/h with regeneration (a

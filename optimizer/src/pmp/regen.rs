@@ -60,7 +60,11 @@
 //! braking arc of a bound is shot off the grid on ψ ([`refine_exits`]; the intervals holding
 //! the shot exit and meeting keep the shot's arc whatever their mean force; full regeneration into
 //! the last metres before a stop meets the stretch of K_u that still needs friction, ψ = 0,
-//! before the regenerative limit P/v catches up). Links are taken best
+//! before the regenerative limit P/v catches up; where ψ cannot reach 0 on the way — or a coast
+//! into full regeneration meets the fall open — the arc that touches K_u where P/v catches up,
+//! and rides it by regeneration alone from there, ψ jumping up onto γ_r). An interval of
+//! partial regeneration off K_u and K_sr is a switch between a coast and full regeneration
+//! ([`relabel`]). Links are taken best
 //! first; where that leaves a section open, [`improve`] runs again from the builder's
 //! trajectory with `wide` linking: the non-overlapping set of links with the largest total gain
 //! per round ([`best_schedule`] over the undominated links of every start point,
@@ -233,7 +237,7 @@ pub(super) fn close_psi(sec: &Section, b: &mut Built) {
     let open_rebuild = |res: f64, w: usize| Built { status: SectionStatus::Approximate { at_s_m: sec.s(w), residual: res }, ..whole.clone() };
     if rec.is_none() {
         *b = whole.clone();
-    } else if let Some(refined) = refine_exits(sec, &whole) {
+    } else if let Some(refined) = refine_best(sec, &whole, |_| true) {
         *b = refined;
     } else if let (Some((res, w)), &SectionStatus::Approximate { residual, .. }) = (rec, &b.status) {
         // (open either way: the rebuild's ψ and regimes are kept where they meet the conditions
@@ -253,7 +257,7 @@ pub(super) fn close_psi(sec: &Section, b: &mut Built) {
             // a rebuild that closes only within its slack of half an interval (an exit that a
             // link from a grid point put on the grid, ψ' of 0.27 per metre in a crawl) but
             // fails the check: the exits shot off the grid, kept when the check passes
-            let refined = rec.is_none().then(|| refine_exits(sec, &whole)).flatten().filter(|r| r.status == SectionStatus::Solved && verify(sec, r).is_none());
+            let refined = rec.is_none().then(|| refine_best(sec, &whole, |r| r.status == SectionStatus::Solved && verify(sec, r).is_none())).flatten();
             match refined {
                 Some(r) => *b = r,
                 None => {
@@ -298,15 +302,21 @@ pub(super) fn close_psi(sec: &Section, b: &mut Built) {
 /// open meeting (full regeneration onto K_u before a stop) is shot where ψ would leave its
 /// band before the meeting, to meet the band's edge there. Where a closed meeting's bracket
 /// holds no root but a jump of the meeting point, the exit is shot to the tangent on the way
-/// ([`tangent_exit`]). A run may also start at a switch from another bang arc whose band
+/// ([`tangent_exit`]). Full regeneration into K_u's straight fall before a stop, where a closed
+/// meeting with the stretch that needs friction (ψ = 0) has no root because ψ stays above 0,
+/// and a coast into full regeneration that meets that fall open, are shot to the tangent where
+/// the regenerative limit P/v catches up with the fall: the last arc that meets K_u before the
+/// arcs that pass under it, which rides K_u by regeneration alone from there, ψ jumping up onto
+/// γ_r (4.32); meetings inside a step where an arc turns against the bound are found by
+/// [`inner_meeting`]. A run may also start at a switch from another bang arc whose band
 /// touches its own (full power to a coast, ψ = 1 there): its "exit" is that switch, moved along
 /// the arc before it (continued past the grid's switch); the second arc of a two-arc run whose
 /// start is open (full power off K_u, where ψ may jump) is shot from its switch so. Returns the
 /// section with its ψ rebuilt when that closes
 /// it, is feasible and costs no more than 10⁻⁴ of the section above the trajectory it replaces.
-fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
+fn refine_exits(sec: &Section, b: &Built, tangent_first: bool, used_tangent: &std::cell::Cell<bool>) -> Option<Built> {
     let n = sec.n();
-    let total = |k: &[f64]| (0..n - 1).map(|w| interval(sec.c, sec.i0 + w, sec.i0 + w + 1, sec.slopes[w], k[w], k[w + 1], sec.force, sec.beta, sec.regen).cost).sum::<f64>();
+    let total = |k: &[f64]| section_cost(sec, k);
     let c0 = total(&b.k);
     let mut cur = b.clone();
     let mut changed = false;
@@ -326,10 +336,20 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
     // (the rebuild then splits them at the exit, [`leave`], or the meeting, [`meet`]): by its
     // mean force, `relabel` takes an exit 0.18 m into a metre for partial power, and the
     // rebuild started the coast's ψ at the next grid point, 0.008 off at its meeting
+    // (and the interval of a switch between two bang arcs carries the first, also where its
+    // mean force is the second's: a coast that switches to full regeneration 0.01 m into a
+    // metre, which the rebuild then split there instead of starting the second arc at the
+    // grid point with ψ 0.002 above its band)
     let mut arcs: Vec<(usize, Regime)> = Vec::new();
-    let hold_arcs = |t: &mut Built, arcs: &[(usize, Regime)]| {
+    let mut switches: Vec<(usize, Regime, Regime)> = Vec::new();
+    let hold_arcs = |t: &mut Built, arcs: &[(usize, Regime)], switches: &[(usize, Regime, Regime)]| {
         for &(w, r) in arcs {
             if psi_label(sec, t.regime[w]).is_some() {
+                t.regime[w] = r;
+            }
+        }
+        for &(w, r, r2) in switches {
+            if t.regime[w] == r2 && w + 1 < n && t.regime[w + 1] == r2 {
                 t.regime[w] = r;
             }
         }
@@ -440,26 +460,68 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
                 let nsub = (rem / sec.h_max).ceil().max(1.0) as usize;
                 let h = rem / nsub as f64;
                 for j in 0..nsub {
+                    let r_step = ra;
                     let mut kn = integrate_span(sec, w, k, h, |y| bang_control(sec, ra, y));
                     let mut pn = p + adjoint_step(sec, w, 0.5 * (k + kn), ra, p, h);
+                    // (the switch inside this step: its fraction and K there)
+                    let mut sw_step: Option<(f64, f64)> = None;
                     if ra != r2 && (pn - th) * dir > 0.0 {
-                        // the switch inside this step, where ψ meets the threshold
-                        let t = ((th - p) / (pn - p)).clamp(0.0, 1.0);
+                        // the switch inside this step, where ψ meets the threshold by (4.22) on
+                        // the arc up to it, as the rebuild steps the part of a split interval
+                        // before its switch ([`interval_step`]), not on a straight line through
+                        // ψ at the step's ends (ψ' ∝ K^(−3/2) bends it in the last metres)
+                        let upto = |t: f64| {
+                            let km = integrate_span(sec, w, k, t * h, |y| bang_control(sec, r, y));
+                            p + adjoint_step(sec, w, 0.5 * (k + km), r, p, t * h)
+                        };
+                        let lin = ((th - p) / (pn - p)).clamp(0.0, 1.0);
+                        let t = if (upto(1.0) - th) * dir > 0.0 { bisect(|t| (upto(t) - th) * dir < 0.0) } else { lin };
                         let km = integrate_span(sec, w, k, t * h, |y| bang_control(sec, r, y));
                         kn = integrate_span(sec, w, km, (1.0 - t) * h, |y| bang_control(sec, r2, y));
                         pn = th + adjoint_step(sec, w, 0.5 * (km + kn), r2, th, (1.0 - t) * h);
                         (ra, switched) = (r2, Some(w));
+                        sw_step = Some((t, km));
                     }
                     let fa = f + (1.0 - f) * j as f64 / nsub as f64;
                     let fb = f + (1.0 - f) * (j + 1) as f64 / nsub as f64;
                     let (ga, gb) = ((k - bound_e(w, fa)) * side_e, (kn - bound_e(w, fb)) * side_e);
-                    if gb >= 0.0 {
+                    // K and ψ a fraction t into the step (on the arc after the switch past it)
+                    let along = |t: f64| match sw_step {
+                        Some((ts, km)) if t > ts => {
+                            let kk = integrate_span(sec, w, km, (t - ts) * h, |y| bang_control(sec, r2, y));
+                            (kk, th + adjoint_step(sec, w, 0.5 * (km + kk), r2, th, (t - ts) * h))
+                        }
+                        _ => {
+                            let kk = integrate_span(sec, w, k, t * h, |y| bang_control(sec, r_step, y));
+                            (kk, p + adjoint_step(sec, w, 0.5 * (k + kk), r_step, p, t * h))
+                        }
+                    };
+                    let gap = |t: f64| (along(t).0 - bound_e(w, fa + (fb - fa) * t)) * side_e;
+                    // (or inside the step, where the arc turns against the bound between two
+                    // points that lie off it: full regeneration, concave in s, against the
+                    // straight fall of K_u into a stop — the arc that meets it last before it
+                    // passes under is tangent to it where the regenerative limit P/v catches
+                    // up with that fall, inside a metre that needs friction by its mean)
+                    let crossing = if gb < 0.0 && ga < 0.0 {
+                        let slope = (bound_e(w, 1.0) - bound_e(w, 0.0)) / len;
+                        let rate = |y: f64, rr: Regime| bang_control(sec, rr, y) + sec.force.environment_force_on(y.max(1.0), sec.slopes[w]);
+                        let rising = (rate(k, r_step) - slope) * side_e > 0.0 && (rate(kn, ra) - slope) * side_e < 0.0;
+                        rising.then(|| inner_meeting(&gap)).flatten()
+                    } else {
+                        None
+                    };
+                    if gb >= 0.0 || crossing.is_some() {
                         // (a run of two arcs meets on its second)
                         if ra != r2 {
                             return Err(Miss::Early);
                         }
-                        let t = if ga < 0.0 { ga / (ga - gb) } else { 0.0 };
-                        return Ok((pts, w as f64 + fa + (fb - fa) * t, p + (pn - p) * t - l_meet(w), switched));
+                        return Ok(match crossing {
+                            Some(t) => (pts, w as f64 + fa + (fb - fa) * t, along(t).1 - l_meet(w), switched),
+                            None => {
+                                let t = if ga < 0.0 { ga / (ga - gb) } else { 0.0 };
+                                (pts, w as f64 + fa + (fb - fa) * t, p + (pn - p) * t - l_meet(w), switched)
+                            }
+                        });
                     }
                     if kn < sec.path.k_lo[w.min(n - 1)].min(sec.path.k_lo[(w + 1).min(n - 1)]) * (1.0 - 1e-6) - 1.0 || kn > sec.path.k_hi[w].max(sec.path.k_hi[(w + 1).min(n - 1)]) * (1.0 + 1e-6) + 1.0 {
                         return Err(Miss::Late);
@@ -515,7 +577,51 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
         // under the bound turns into one that meets it metres before the corner)
         let root = |x: f64| res(x).is_some_and(|r| r.abs() <= if meeting_closed || to_edge { PSI_TOL } else { 1.0 });
         let fallback = || if !two && !to_edge { tangent_exit(&shoot, grid, lo_x, hi_x, e, side_e) } else { None };
-        let shot = match bracket {
+        // (full regeneration into the fall of K_u before a stop, where the regenerative limit
+        // P/v catches up with that fall: the arc that meets K_u last before the arcs that pass
+        // under it to the stop touches it there and rides it by regeneration alone, ψ jumping
+        // up onto γ_r, 4.32. It is the extremal where a closed meeting with the stretch before
+        // — friction, ψ = 0 — has no root because ψ stays above 0 up to that arc, and where
+        // a run of a coast into full regeneration meets K_u open: arriving earlier meets the
+        // stretch that still needs friction. The exit is bisected between an arc that meets
+        // K_u before the stop — or on its first arc — and one that passes under)
+        let tangent_case = sec.regen && r2 == Regime::FullRegen && side_e > 0.0 && !to_edge && if two { !meeting_closed } else { meeting_closed && l1 == 0.0 };
+        let stop = (n - 1) as f64 - 1e-6;
+        let high = |x: f64| match shot_at(x) {
+            Ok(s) => Some(s.1 < stop),
+            Err(Miss::Early) => Some(true),
+            Err(Miss::Late) => Some(false),
+        };
+        let regen_tangent = || -> Option<(f64, Shot)> {
+            if !tangent_case {
+                return None;
+            }
+            let pts = [lo_x, grid, hi_x];
+            let hi_at = pts.into_iter().find(|&y| high(y) == Some(true))?;
+            let lo_at = pts.into_iter().find(|&y| high(y) == Some(false))?;
+            let (mut u, mut v) = (hi_at, lo_at);
+            for _ in 0..50 {
+                let m = 0.5 * (u + v);
+                match high(m) {
+                    Some(true) => u = m,
+                    Some(false) => v = m,
+                    None => return None,
+                }
+            }
+            let s = shoot(u)?;
+            let wm = s.1.floor() as usize;
+            let psi = s.2 + l_meet(wm);
+            let regen_after = wm + 2 >= n || upper_label(wm + 1).is_some_and(|l| l > 0.0);
+            if cfg!(test) && std::env::var("PMP_TRACE").is_ok() {
+                eprintln!("refine_exits: regen tangent exit {u:.6} meets {:.4} psi {psi:.5} regen after {regen_after}", s.1);
+            }
+            (psi > -PSI_TOL && psi <= sec.force.gamma_r && regen_after).then_some((u, s))
+        };
+        let first_tangent = if two && tangent_first { regen_tangent() } else { None };
+        if first_tangent.is_some() {
+            used_tangent.set(true);
+        }
+        let shot = if first_tangent.is_some() { first_tangent } else { match bracket {
             Some((mut u, mut v, ru)) => {
                 for _ in 0..40 {
                     let m = 0.5 * (u + v);
@@ -532,11 +638,11 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
                 // near a stop, where K_u falls almost as fast as full regeneration brakes)
                 match [0.5 * (u + v), u, v].into_iter().find(|&x| shoot(x).is_some()) {
                     Some(x) if root(x) => shoot(x).map(|s| (x, s)),
-                    _ => [u, v].into_iter().find(|&x| root(x)).and_then(|x| shoot(x).map(|s| (x, s))).or_else(fallback),
+                    _ => [u, v].into_iter().find(|&x| root(x)).and_then(|x| shoot(x).map(|s| (x, s))).or_else(regen_tangent).or_else(fallback),
                 }
             }
-            None => fallback(),
-        };
+            None => regen_tangent().or_else(fallback),
+        } };
         let Some((x, (pts, meet, _, switched))) = shot else { continue };
         let mut t = cur.k.clone();
         let first = x.floor() as usize;
@@ -563,10 +669,13 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
         }
         if let Some(ws) = switched {
             arcs.push((ws, r));
+            if ws != wm {
+                switches.push((ws, r, r2));
+            }
         }
         relabel(sec, &mut trial, 0, n - 1);
         hold_friction(&mut trial, &friction);
-        hold_arcs(&mut trial, &arcs);
+        hold_arcs(&mut trial, &arcs, &switches);
         if cfg!(test) && std::env::var("PMP_TRACE3").is_ok() {
             eprintln!("refine_exits: shot exit {:.4} m meet {:.4} m", sec.s(first) + (x - first as f64) * (sec.s(first + 1) - sec.s(first)), sec.s(meet.floor() as usize) + meet.fract());
             for w in first.saturating_sub(2)..(first + 3).min(n - 1) {
@@ -583,7 +692,7 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
     out.psi = vec![f64::NAN; n];
     relabel(sec, &mut out, 0, n - 1);
     hold_friction(&mut out, &friction);
-    hold_arcs(&mut out, &arcs);
+    hold_arcs(&mut out, &arcs, &switches);
     let rec = reconstruct_psi(sec, &mut out, 0, n - 1);
     let closes = rec.is_none();
     let feasible = first_infeasible(sec, &out.k).is_none();
@@ -599,6 +708,49 @@ fn refine_exits(sec: &Section, b: &Built) -> Option<Built> {
         out.links += 1;
         out
     })
+}
+
+/// Where an arc crosses a bound inside a step although both its ends lie off it: `gap(t)`, the
+/// arc's distance past the bound a fraction t into the step, rises at the start and falls at
+/// the end (the arc turns against a straight bound); its largest value (ternary search) is on
+/// or past the bound, and the crossing is the first point where it is (bisection). Returns
+/// that fraction of the step.
+fn inner_meeting(gap: &dyn Fn(f64) -> f64) -> Option<f64> {
+    let (mut a, mut b) = (0.0, 1.0);
+    for _ in 0..40 {
+        let (m1, m2) = (a + (b - a) / 3.0, b - (b - a) / 3.0);
+        if gap(m1) < gap(m2) { a = m1 } else { b = m2 }
+    }
+    let top = 0.5 * (a + b);
+    if gap(top) < 0.0 {
+        return None;
+    }
+    Some(top * bisect(|t| gap(t * top) < 0.0))
+}
+
+/// [`refine_exits`] with the runs of a coast into full regeneration that meet K_u's fall
+/// open shot to the tangent where P/v catches up with the fall, and with them shot to the
+/// point the grid's arc met; of the results that `accept`, the one that costs less (4.12).
+/// The tangent is the extremal below the grid's resolution, but the grid's metre after the
+/// meeting point may already be one that regeneration alone can hold, and meeting it there
+/// can cost less on the grid: a 24 m crawl at v_s = 77.4 km/h closes both ways, the tangent
+/// 110 J (1.6·10⁻⁴) dearer.
+fn refine_best(sec: &Section, b: &Built, accept: impl Fn(&Built) -> bool) -> Option<Built> {
+    let used = std::cell::Cell::new(false);
+    let tangent = refine_exits(sec, b, true, &used).filter(|r| accept(r));
+    if !used.get() {
+        return tangent;
+    }
+    let grid = refine_exits(sec, b, false, &used).filter(|r| accept(r));
+    match (tangent, grid) {
+        (Some(t), Some(g)) => Some(if section_cost(sec, &g.k) < section_cost(sec, &t.k) { g } else { t }),
+        (t, g) => t.or(g),
+    }
+}
+
+/// The cost (4.12) of a section's trajectory K, summed over its intervals.
+fn section_cost(sec: &Section, k: &[f64]) -> f64 {
+    (0..sec.n() - 1).map(|w| interval(sec.c, sec.i0 + w, sec.i0 + w + 1, sec.slopes[w], k[w], k[w + 1], sec.force, sec.beta, sec.regen).cost).sum()
 }
 
 /// An arc shot by [`refine_exits`]: K at the grid points it passes, the meeting with the bound
@@ -2030,9 +2182,20 @@ fn relabel(sec: &Section, b: &mut Built, lo: usize, hi: usize) {
     // partial power off its anchor at both ends of an interval is no partial arc (4.25–4.27):
     // full power switches inside it, to or from a coast, next to a junction onto the anchor
     // (full power past a step of K_s up, a metre of coasting and full power back onto it)
+    // (and so is partial regeneration off K_u and K_sr, 4.29: a coast switches to full
+    // regeneration inside the interval, or back, and the interval carries the arc before the
+    // switch, which [`split`] splits (a coast off K_u into full regeneration that meets K_u's
+    // fall into a stop, switching 1.5 m after it left K_u, in a crawl at a high β))
     for w in lo.max(1)..(hi + 1).min(n - 2) {
         if b.regime[w] == Regime::PartialPower && !anchored(w, Regime::PartialPower) && !anchored(w + 1, Regime::PartialPower) {
             b.regime[w] = Regime::FullPower;
+        }
+        if b.regime[w] == Regime::PartialRegen && !anchored(w, Regime::PartialRegen) && !anchored(w + 1, Regime::PartialRegen) {
+            match b.regime[w + 1] {
+                Regime::FullRegen => b.regime[w] = Regime::Coasting,
+                Regime::Coasting => b.regime[w] = Regime::FullRegen,
+                _ => {}
+            }
         }
     }
     for w in lo..(hi + 1).min(n - 1) {
