@@ -466,16 +466,8 @@ fn refine_exits(sec: &Section, b: &Built, tangent_first: bool, used_tangent: &st
                     // (the switch inside this step: its fraction and K there)
                     let mut sw_step: Option<(f64, f64)> = None;
                     if ra != r2 && (pn - th) * dir > 0.0 {
-                        // the switch inside this step, where ψ meets the threshold by (4.22) on
-                        // the arc up to it, as the rebuild steps the part of a split interval
-                        // before its switch ([`interval_step`]), not on a straight line through
-                        // ψ at the step's ends (ψ' ∝ K^(−3/2) bends it in the last metres)
-                        let upto = |t: f64| {
-                            let km = integrate_span(sec, w, k, t * h, |y| bang_control(sec, r, y));
-                            p + adjoint_step(sec, w, 0.5 * (k + km), r, p, t * h)
-                        };
-                        let lin = ((th - p) / (pn - p)).clamp(0.0, 1.0);
-                        let t = if (upto(1.0) - th) * dir > 0.0 { bisect(|t| (upto(t) - th) * dir < 0.0) } else { lin };
+                        // the switch inside this step, where ψ meets the threshold
+                        let t = ((th - p) / (pn - p)).clamp(0.0, 1.0);
                         let km = integrate_span(sec, w, k, t * h, |y| bang_control(sec, r, y));
                         kn = integrate_span(sec, w, km, (1.0 - t) * h, |y| bang_control(sec, r2, y));
                         pn = th + adjoint_step(sec, w, 0.5 * (km + kn), r2, th, (1.0 - t) * h);
