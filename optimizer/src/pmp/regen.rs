@@ -591,15 +591,7 @@ fn refine_exits(sec: &Section, b: &Built, tangent_first: bool, used_tangent: &st
             let pts = [lo_x, grid, hi_x];
             let hi_at = pts.into_iter().find(|&y| high(y) == Some(true))?;
             let lo_at = pts.into_iter().find(|&y| high(y) == Some(false))?;
-            let (mut u, mut v) = (hi_at, lo_at);
-            for _ in 0..50 {
-                let m = 0.5 * (u + v);
-                match high(m) {
-                    Some(true) => u = m,
-                    Some(false) => v = m,
-                    None => return None,
-                }
-            }
+            let u = bisect_sides(hi_at, lo_at, high)?;
             let s = shoot(u)?;
             let wm = s.1.floor() as usize;
             let psi = s.2 + l_meet(wm);
@@ -774,17 +766,23 @@ fn tangent_exit(shoot: &dyn Fn(f64) -> Option<Shot>, grid: f64, lo_x: f64, hi_x:
         return None;
     }
     let far = [hi_x, lo_x].into_iter().find(|&y| y != grid && meets(y) == Some(false))?;
-    let (mut u, mut v) = (grid, far);
+    let u = bisect_sides(grid, far, meets)?;
+    let s = shoot(u)?;
+    (s.2 * side < 0.0).then_some((u, s))
+}
+
+/// The boundary between the points where `side` is true (at `u`) and false (at `v`), by 50
+/// halvings: the last point found on the true side; `None` where `side` has no answer on the way.
+fn bisect_sides(mut u: f64, mut v: f64, side: impl Fn(f64) -> Option<bool>) -> Option<f64> {
     for _ in 0..50 {
         let m = 0.5 * (u + v);
-        match meets(m) {
+        match side(m) {
             Some(true) => u = m,
             Some(false) => v = m,
             None => return None,
         }
     }
-    let s = shoot(u)?;
-    (s.2 * side < 0.0).then_some((u, s))
+    Some(u)
 }
 
 /// Tolerance on ψ of the reconstruction: bands, switch thresholds and closed ends (the band
