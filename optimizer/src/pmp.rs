@@ -2344,10 +2344,17 @@ pub(crate) mod urban {
         (p, d)
     }
 
+    /// [`solved_section_and_its_reference`] at a constant β of v_s (km/h) with the study's 1 m
+    /// integration step.
+    fn solved_in_1_m_steps((dv, ns): (f64, f64), sec: u32, vs_kmh: f64, regen: bool) -> (crate::pmp::PmpSolution, crate::pmp::PmpSolution) {
+        solved_section_and_its_reference_at((dv, ns), sec, |_, force| crate::pmp::Beta::Constant(force.beta_for_speed(vs_kmh / 3.6)), regen, 1.0)
+    }
+
     /// [`solved_at_most_dp`] with the study's 1 m integration step.
-    fn solved_at_most_dp_in_1_m_steps((dv, ns): (f64, f64), sec: u32, vs_kmh: f64, regen: bool) {
-        let (p, d) = solved_section_and_its_reference_at((dv, ns), sec, |_, force| crate::pmp::Beta::Constant(force.beta_for_speed(vs_kmh / 3.6)), regen, 1.0);
+    fn solved_at_most_dp_in_1_m_steps((dv, ns): (f64, f64), sec: u32, vs_kmh: f64, regen: bool) -> (crate::pmp::PmpSolution, crate::pmp::PmpSolution) {
+        let (p, d) = solved_in_1_m_steps((dv, ns), sec, vs_kmh, regen);
         assert_at_most_dp(&p, &d);
+        (p, d)
     }
 
     /// Section `sec` of the Urban Delivery corridor (v∆, nΣ) solved alone with regeneration at
@@ -3081,11 +3088,9 @@ pub(crate) mod urban {
     #[test]
     fn full_regeneration_into_a_stop_touches_k_u_where_regeneration_alone_can_follow_its_fall() {
         use crate::pmp::Regime;
-        let (p, d) = solved_section_and_its_reference_at((1.0, 1.0), 16, |_, force| crate::pmp::Beta::Constant(force.beta_for_speed(94.05 / 3.6)), true, 1.0);
-        assert_at_most_dp(&p, &d);
-        let (c, _) = urban_corridor(1.0, 1.0);
-        let part = c.sections(16, 16);
-        let last = (0..part.len()).filter(|&i| part.s_m[i] >= 10_630.0 && i + 1 < part.len()).map(|i| p.regime[i]).collect::<Vec<_>>();
+        let (p, _) = solved_at_most_dp_in_1_m_steps((1.0, 1.0), 16, 94.05, true);
+        let n = p.s_m.len();
+        let last = (0..n - 1).filter(|&i| p.s_m[i] >= 10_630.0).map(|i| p.regime[i]).collect::<Vec<_>>();
         assert!(last.iter().all(|r| matches!(r, Regime::FullRegen | Regime::PartialRegen)), "regeneration alone into the stop: {last:?}");
     }
 
@@ -3227,7 +3232,7 @@ pub(crate) mod urban {
     /// sanity limit, not the measurement).
     #[test]
     fn the_metre_of_a_shot_switch_carries_the_arc_before_it() {
-        let (p, d) = solved_section_and_its_reference_at((2.0, 2.0), 13, |_, force| crate::pmp::Beta::Constant(force.beta_for_speed(60.75 / 3.6)), true, 1.0);
+        let (p, d) = solved_in_1_m_steps((2.0, 2.0), 13, 60.75, true);
         let rel = p.totals.cost_j / d.totals.cost_j - 1.0;
         assert!(rel.abs() < 1e-3, "PMP cost {:+.4} % against the DP's", 100.0 * rel);
     }

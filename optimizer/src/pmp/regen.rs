@@ -111,11 +111,7 @@ fn integrate_span(sec: &Section, w: usize, k0: f64, span: f64, u: impl Fn(f64) -
     }
     let nsub = (span.abs() / sec.h_max).ceil().max(1.0) as usize;
     let h = span / nsub as f64;
-    let slope = sec.slopes[w];
-    let f = |k: f64| {
-        let kk = k.max(1.0);
-        u(kk) + sec.force.environment_force_on(kk, slope)
-    };
+    let f = |k: f64| arc_rate(sec, w, k, &u);
     let mut k = k0;
     for _ in 0..nsub {
         let a1 = f(k);
@@ -125,6 +121,12 @@ fn integrate_span(sec: &Section, w: usize, k0: f64, span: f64, u: impl Fn(f64) -
         k = (k + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)).max(0.0);
     }
     k
+}
+
+/// dK/ds = u(K) + F_env(K) on the grade of section interval w (K held at 1 J or more).
+fn arc_rate(sec: &Section, w: usize, k: f64, u: impl Fn(f64) -> f64) -> f64 {
+    let kk = k.max(1.0);
+    u(kk) + sec.force.environment_force_on(kk, sec.slopes[w])
 }
 
 /// The regeneration envelope B on the section's points (module docs).
@@ -496,7 +498,7 @@ fn refine_exits(sec: &Section, b: &Built, tangent_first: bool, used_tangent: &st
                     // up with that fall, inside a metre that needs friction by its mean)
                     let crossing = if gb < 0.0 && ga < 0.0 {
                         let slope = (bound_e(w, 1.0) - bound_e(w, 0.0)) / len;
-                        let rate = |y: f64, rr: Regime| bang_control(sec, rr, y) + sec.force.environment_force_on(y.max(1.0), sec.slopes[w]);
+                        let rate = |y: f64, rr: Regime| arc_rate(sec, w, y, |x| bang_control(sec, rr, x));
                         let rising = (rate(k, r_step) - slope) * side_e > 0.0 && (rate(kn, ra) - slope) * side_e < 0.0;
                         rising.then(|| inner_meeting(&gap)).flatten()
                     } else {
@@ -584,13 +586,15 @@ fn refine_exits(sec: &Section, b: &Built, tangent_first: bool, used_tangent: &st
             Err(Miss::Early) => Some(true),
             Err(Miss::Late) => Some(false),
         };
-        let regen_tangent = || -> Option<(f64, Shot)> {
+        // (once per run: the fallbacks below ask again where the first try found none)
+        let tangent_memo: std::cell::OnceCell<Option<(f64, Shot)>> = std::cell::OnceCell::new();
+        let regen_tangent_once = || -> Option<(f64, Shot)> {
             if !tangent_case {
                 return None;
             }
-            let pts = [lo_x, grid, hi_x];
-            let hi_at = pts.into_iter().find(|&y| high(y) == Some(true))?;
-            let lo_at = pts.into_iter().find(|&y| high(y) == Some(false))?;
+            let sides = [lo_x, grid, hi_x].map(|y| (y, high(y)));
+            let hi_at = sides.iter().find(|x| x.1 == Some(true))?.0;
+            let lo_at = sides.iter().find(|x| x.1 == Some(false))?.0;
             let u = bisect_sides(hi_at, lo_at, high)?;
             let s = shoot(u)?;
             let wm = s.1.floor() as usize;
@@ -601,6 +605,7 @@ fn refine_exits(sec: &Section, b: &Built, tangent_first: bool, used_tangent: &st
             }
             (psi > -PSI_TOL && psi <= sec.force.gamma_r && regen_after).then_some((u, s))
         };
+        let regen_tangent = || tangent_memo.get_or_init(regen_tangent_once).clone();
         let first_tangent = if two && tangent_first { regen_tangent() } else { None };
         if first_tangent.is_some() {
             used_tangent.set(true);
