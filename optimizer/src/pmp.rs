@@ -143,7 +143,12 @@
 //! * **Partial power holds the anchor path.** `verify` also rejects a partial-power arc off
 //!   K_s clamped to the bounds (on K_u above K_s, µ_u < 0 by 4.22 with ψ ≡ 1): linking best
 //!   first had held K_u above K_s for 366 m to the foot of a climb (0.2 kJ above the DP, 0.9 %
-//!   faster) and called it `solved`. Where the linking leaves a section open, a wider linking
+//!   faster) and called it `solved`. So does it partial regeneration riding a bound with the
+//!   wrong multiplier sign (4.29a, c: on K_l only at or above K_sr, on K_u at or below it),
+//!   judged by how far the multiplier holds ψ off the free solution over the arc: at β of
+//!   10.8 km/h a "solved" section held K_u at 21 km/h by partial regeneration for 88 m into a
+//!   stop, above K_sr (12.2 km/h), ψ held about 0.01 off. Where the linking leaves a section
+//!   open, a wider linking
 //!   is tried from the builder's trajectory and kept when it closes the section at no higher
 //!   cost: each round takes the non-overlapping set of links with the largest total gain (not
 //!   the best link first), corner links start from anywhere in the corridor, and full power

@@ -1396,11 +1396,12 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
 
 /// The necessary conditions on a section's final K, ψ and regimes, whoever wrote them: ψ at the
 /// label on partial arcs, in its band on bang arcs (within [`PSI_TOL`] and half an interval's
-/// change of ψ), and every change of ψ
-/// over an interval that is not the one (4.22) gives there (beyond 0.02) on a bound point with
-/// the sign of 4.32. Inside full-power runs and below 1 m/s (ψ' ∝ K^(−3/2) near a stop, where one
-/// step of the check cannot follow (4.22)) changes are not judged. Returns the worst violation
-/// and where; used to hold a section the builder calls `solved` to that claim.
+/// change of ψ), every change of ψ over an interval that is not the one (4.22) gives there
+/// (beyond 0.02) on a bound point with the sign of 4.32, and partial regeneration on a bound
+/// only where its multiplier has the sign of (4.29a, c) ([`wrong_sign_regen`]). Inside
+/// full-power runs and below 1 m/s (ψ' ∝ K^(−3/2) near a stop, where one step of the check
+/// cannot follow (4.22)) changes are not judged. Returns the worst violation and where; used
+/// to hold a section the builder calls `solved` to that claim.
 pub(super) fn verify(sec: &Section, b: &Built) -> Option<(f64, usize)> {
     let n = sec.n();
     let mut worst: Option<(f64, usize)> = None;
@@ -1430,6 +1431,29 @@ pub(super) fn verify(sec: &Section, b: &Built) -> Option<(f64, usize)> {
             let off = |x: usize| (b.k[x] - sec.path.k_path[x]) / sec.path.k_path[x].max(1.0);
             let dev = if off(w).abs() > off(w + 1).abs() { off(w) } else { off(w + 1) };
             flag(dev, w);
+        }
+    }
+    if let Some((res, w)) = wrong_sign_regen(sec, b) {
+        flag(res, w);
+    }
+    // the regimes are those of the mean forces ([`relabel`]) inside every arc: a label on a
+    // stretch whose forces are another regime's is no claim about that stretch (a coast label
+    // over 85 m of K_l held by regeneration, ψ in the coast's band, 0.006 off once the stretch
+    // is labelled by its forces). A partial arc whose control sits at its limit is the full
+    // one at the edge of its band (partial power holding K_l where K_l is the corridor's own
+    // full-power curve, ψ = 1), not another regime
+    let mut by_force = b.clone();
+    relabel(sec, &mut by_force, 0, n - 1);
+    let agree = |r: Regime, f: Regime| {
+        r == f || matches!((r, f), (Regime::PartialPower, Regime::FullPower) | (Regime::PartialRegen, Regime::FullRegen) | (Regime::PartialBraking, Regime::FullBraking))
+    };
+    for w in 1..n.saturating_sub(2) {
+        let r = b.regime[w];
+        if b.regime[w - 1] == r && b.regime[w + 1] == r && by_force.regime[w - 1] == by_force.regime[w] && by_force.regime[w + 1] == by_force.regime[w] && !agree(r, by_force.regime[w]) {
+            if cfg!(test) && std::env::var("PMP_TRACE").is_ok() {
+                eprintln!("verify: {:?} labelled at {} where the forces are {:?}", r, sec.s(w), by_force.regime[w]);
+            }
+            flag(1.0, w);
         }
     }
     let slow = sec.force.kinetic_energy(1.0);
@@ -1466,6 +1490,42 @@ pub(super) fn verify(sec: &Section, b: &Built) -> Option<(f64, usize)> {
         if !allowed {
             flag(jump, w);
         }
+    }
+    worst
+}
+
+/// Partial regeneration (ψ = γ_r) riding a bound: ψ' = 0 there leaves the multiplier of
+/// (4.22) with (4.29) to carry the free rate r = γ_r ρA_f c_d/m − β √(m/(2K)³): µ_l = r ≥ 0 on
+/// K_l (4.29c: only at or above K_sr), µ_u = −r ≥ 0 on K_u (4.29a: at or below K_sr). A
+/// multiplier of the wrong sign over a stretch is judged by how far it holds ψ off the free
+/// solution, ∫ max(−r, 0) ds on K_l and ∫ max(r, 0) ds on K_u over the stretch, against the
+/// tolerance of every other change of ψ ([`PSI_TOL`]; near K_sr it moves ψ by 10⁻⁵ over tens of
+/// metres: the grid's junction of a regenerative ride of K_l with the friction arc after it),
+/// inside the arc (its junction intervals hold a switch, as for partial power in [`verify`]).
+/// Returns the worst beyond the tolerance and where.
+fn wrong_sign_regen(sec: &Section, b: &Built) -> Option<(f64, usize)> {
+    let n = sec.n();
+    let mut worst: Option<(f64, usize)> = None;
+    let gamma = sec.force.gamma_r;
+    let mut drift = 0.0;
+    for w in 0..n - 1 {
+        let side = [bound_side(sec, b.k[w], w), bound_side(sec, b.k[w + 1], w + 1)];
+        // (inside a partial arc: its junction intervals hold the switch to the arc before or
+        // after, full power onto K_l into full regeneration off it within a metre)
+        let interior = w > 0 && w + 2 < n && b.regime[w - 1] == Regime::PartialRegen && b.regime[w + 1] == Regime::PartialRegen;
+        let riding = sec.regen && b.regime[w] == Regime::PartialRegen && interior && side[0] != 0.0 && side[0] == side[1];
+        if !riding {
+            drift = 0.0;
+            continue;
+        }
+        let i = sec.i0 + w;
+        let beta = 0.5 * (sec.beta.at(i) + sec.beta.at(i + 1));
+        let r = super::adjoint_rate(sec.force, sec.regen, beta, 0.5 * (b.k[w] + b.k[w + 1]), gamma, [0.0; 3]);
+        drift += (r * side[0]).max(0.0) * (sec.s(w + 1) - sec.s(w));
+        if cfg!(test) && std::env::var("PMP_TRACE").is_ok() && drift > PSI_TOL && worst.is_none_or(|x| drift > x.0) {
+            eprintln!("verify: partial regeneration on {} with a multiplier of the wrong sign up to {}: ψ held {drift:.5} off", if side[0] < 0.0 { "K_l" } else { "K_u" }, sec.s(w + 1));
+        }
+        keep_worst(&mut worst, drift, w);
     }
     worst
 }
@@ -2252,7 +2312,80 @@ fn relabel(sec: &Section, b: &mut Built, lo: usize, hi: usize) {
 
 #[cfg(test)]
 mod tests {
-    use super::{best_schedule, greedy_schedule, keep_link};
+    use super::{PSI_TOL, best_schedule, greedy_schedule, keep_link, wrong_sign_regen};
+    use crate::force::ForceModel;
+    use crate::pmp::{Beta, Built, Regime, Section, SectionStatus, classify_path};
+
+    /// A section's regimes are those of its mean forces inside every arc ([`super::verify`]): K_l
+    /// held by regeneration down a 2 % grade at 8 m/s (3.5 kN of braking) labelled a coast, ψ
+    /// in the coast's band, is no solution whatever its ψ; labelled by its forces it passes
+    /// (K_sr below K_l at v_s = 5 m/s).
+    #[test]
+    fn a_bang_label_on_a_stretch_of_another_regime_is_no_solution() {
+        let f = ForceModel::default();
+        let c = crate::pmp::tests::corridor(3000.0, 1.0, 10.0, 2.0, 2.0, 2.0, |_| -0.02);
+        let slopes: Vec<_> = c.grade.iter().map(|&g| f.slope_forces(g)).collect();
+        let beta = Beta::Constant(f.beta_for_speed(5.0));
+        let path = classify_path(&c, 0, c.len() - 1, &f, &beta, true);
+        let sec = Section { c: &c, force: &f, beta: &beta, regen: true, i0: 0, path, slopes, h_max: 1.0, tol_s: 1e-3 };
+        let n = sec.n();
+        let k: Vec<f64> = sec.path.k_lo.clone();
+        let mut b = Built { k, psi: vec![f.gamma_r; n], regime: vec![Regime::Coasting; n], links: 0, status: SectionStatus::Solved };
+        super::relabel(&sec, &mut b, 0, n - 1);
+        assert!((1000..2000).all(|w| b.regime[w] == Regime::PartialRegen));
+        let by_force = super::verify(&sec, &b);
+        for w in 1000..2000 {
+            b.regime[w] = Regime::Coasting;
+            b.psi[w] = 0.8;
+        }
+        let (res, w) = super::verify(&sec, &b).expect("a coast label over a regenerative ride of K_l");
+        assert!(res == 1.0 && (1001..1999).contains(&w), "{res} at {w}; by the forces {by_force:?}");
+        assert!(by_force.is_none_or(|(_, w)| !(1000..2000).contains(&w)), "{by_force:?}");
+    }
+
+    /// Partial regeneration held on a bound is an extremal only where its multiplier has the
+    /// sign of (4.29): on K_l at or above K_sr (4.29c), on K_u at or below it (4.29a). On a 3 km
+    /// 2 % descent between a flat K_l at 8 m/s and K_u at 12 m/s, a ride of either bound by
+    /// partial regeneration is judged against K_sr of two β: v_s = 15 m/s puts K_sr above
+    /// both bounds (v_sr = v_s γ_r^(−1/3) = 16.9 m/s), v_s = 5 m/s below both (5.6 m/s).
+    #[test]
+    fn partial_regeneration_on_a_bound_needs_the_multiplier_sign_of_4_29() {
+        let f = ForceModel::default();
+        let c = crate::pmp::tests::corridor(3000.0, 1.0, 10.0, 2.0, 2.0, 2.0, |_| -0.02);
+        let slopes: Vec<_> = c.grade.iter().map(|&g| f.slope_forces(g)).collect();
+        let judge = |v_s: f64, upper: bool| {
+            let beta = Beta::Constant(f.beta_for_speed(v_s));
+            let path = classify_path(&c, 0, c.len() - 1, &f, &beta, true);
+            let sec = Section { c: &c, force: &f, beta: &beta, regen: true, i0: 0, path, slopes: slopes.clone(), h_max: 1.0, tol_s: 1e-3 };
+            let n = sec.n();
+            // the bound ridden over the middle kilometre, coasting elsewhere (not judged here)
+            let ride = |w: usize| (1000..2000).contains(&w);
+            let k: Vec<f64> = (0..n).map(|w| if upper { sec.path.k_hi[w] } else { sec.path.k_lo[w] }).collect();
+            let regime = (0..n).map(|w| if ride(w) { Regime::PartialRegen } else { Regime::Coasting }).collect();
+            let b = Built { k, psi: vec![f.gamma_r; n], regime, links: 0, status: SectionStatus::Solved };
+            (wrong_sign_regen(&sec, &b), f.speed(b.k[1500]))
+        };
+        // the free rate r = γ_r ρA_f c_d/m − β √(m/(2K)³) at K of speed v over the kilometre
+        // but its two junction intervals
+        let held = |v_s: f64, v: f64| {
+            let k = f.kinetic_energy(v);
+            998.0 * (f.gamma_r * f.air_coeff() - f.beta_for_speed(v_s) * (f.mass_kg / (8.0 * k * k * k)).sqrt())
+        };
+        // below K_sr on K_l: µ_l = r < 0 over the whole kilometre, ψ held −∫ r ds off
+        let (below, v) = judge(15.0, false);
+        assert!((v - 8.0).abs() < 1e-9, "{v}");
+        let (res, w) = below.expect("a regenerative ride of K_l below K_sr is no extremal");
+        let want = -held(15.0, 8.0);
+        assert!(want > 10.0 * PSI_TOL && (res - want).abs() < 1e-9 * want && w == 1998, "{res} vs {want} at {w}");
+        // above K_sr on K_l, below it on K_u: the signs of (4.29c) and (4.29a)
+        assert!(judge(5.0, false).0.is_none());
+        let (fine, v) = judge(15.0, true);
+        assert!(fine.is_none() && (v - 12.0).abs() < 1e-9, "{fine:?} at {v} m/s");
+        // above K_sr on K_u: µ_u = −r < 0, ψ held ∫ r ds off
+        let (res, _) = judge(5.0, true).0.expect("a regenerative ride of K_u above K_sr is no extremal");
+        let want = held(5.0, 12.0);
+        assert!(want > 10.0 * PSI_TOL && (res - want).abs() < 1e-9 * want, "{res} vs {want}");
+    }
 
     /// One long link gaining 2.85 against two short ones inside it gaining 2.34 and 0.77
     /// (benchmark section 3): best first takes the long one, the schedule the pair; links that
