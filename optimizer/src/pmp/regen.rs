@@ -1397,8 +1397,9 @@ fn reconstruct_psi(sec: &Section, b: &mut Built, lo: usize, hi: usize) -> Option
 /// The necessary conditions on a section's final K, ψ and regimes, whoever wrote them: ψ at the
 /// label on partial arcs, in its band on bang arcs (within [`PSI_TOL`] and half an interval's
 /// change of ψ), every change of ψ over an interval that is not the one (4.22) gives there
-/// (beyond 0.02) on a bound point with the sign of 4.32, and partial regeneration on a bound
-/// only where its multiplier has the sign of (4.29a, c) ([`wrong_sign_regen`]). Inside
+/// (beyond 0.02) on a bound point with the sign of 4.32, partial regeneration on a bound only
+/// where its multiplier has the sign of (4.29a, c) ([`wrong_sign_regen`]), and inside every arc
+/// the label of the interval's mean forces ([`relabel`]). Inside
 /// full-power runs and below 1 m/s (ψ' ∝ K^(−3/2) near a stop, where one step of the check
 /// cannot follow (4.22)) changes are not judged. Returns the worst violation and where; used
 /// to hold a section the builder calls `solved` to that claim.
