@@ -1427,8 +1427,7 @@ pub(super) fn verify(sec: &Section, b: &Built) -> Option<(f64, usize)> {
         // (ρA_f c_d/m)((v_s/v)³ − 1) < 0 from 4.22 with ψ ≡ 1), or there is no bound to carry
         // the change of ψ at all; judged inside a partial-power arc (its junction intervals
         // hold the switch)
-        let interior = r == Regime::PartialPower && w > 0 && w + 2 < n && b.regime[w - 1] == r && b.regime[w + 1] == r;
-        if interior {
+        if r == Regime::PartialPower && inside_arc(&b.regime, w) {
             let off = |x: usize| (b.k[x] - sec.path.k_path[x]) / sec.path.k_path[x].max(1.0);
             let dev = if off(w).abs() > off(w + 1).abs() { off(w) } else { off(w + 1) };
             flag(dev, w);
@@ -1448,11 +1447,11 @@ pub(super) fn verify(sec: &Section, b: &Built) -> Option<(f64, usize)> {
     let agree = |r: Regime, f: Regime| {
         r == f || matches!((r, f), (Regime::PartialPower, Regime::FullPower) | (Regime::PartialRegen, Regime::FullRegen) | (Regime::PartialBraking, Regime::FullBraking))
     };
-    for w in 1..n.saturating_sub(2) {
-        let r = b.regime[w];
-        if b.regime[w - 1] == r && b.regime[w + 1] == r && by_force.regime[w - 1] == by_force.regime[w] && by_force.regime[w + 1] == by_force.regime[w] && !agree(r, by_force.regime[w]) {
+    for w in 0..n - 1 {
+        let (r, f) = (b.regime[w], by_force.regime[w]);
+        if inside_arc(&b.regime, w) && inside_arc(&by_force.regime, w) && !agree(r, f) {
             if cfg!(test) && std::env::var("PMP_TRACE").is_ok() {
-                eprintln!("verify: {:?} labelled at {} where the forces are {:?}", r, sec.s(w), by_force.regime[w]);
+                eprintln!("verify: {r:?} labelled at {} where the forces are {f:?}", sec.s(w));
             }
             flag(1.0, w);
         }
@@ -1495,6 +1494,12 @@ pub(super) fn verify(sec: &Section, b: &Built) -> Option<(f64, usize)> {
     worst
 }
 
+/// Whether interval w lies inside an arc of its regime: the intervals on both sides carry the
+/// same (an arc's junction intervals hold the switch to the arc before or after).
+fn inside_arc(regime: &[Regime], w: usize) -> bool {
+    w > 0 && w + 1 < regime.len() - 1 && regime[w - 1] == regime[w] && regime[w + 1] == regime[w]
+}
+
 /// Partial regeneration (ψ = γ_r) riding a bound: ψ' = 0 there leaves the multiplier of
 /// (4.22) with (4.29) to carry the free rate r = γ_r ρA_f c_d/m − β √(m/(2K)³): µ_l = r ≥ 0 on
 /// K_l (4.29c: only at or above K_sr), µ_u = −r ≥ 0 on K_u (4.29a: at or below K_sr). A
@@ -1505,6 +1510,9 @@ pub(super) fn verify(sec: &Section, b: &Built) -> Option<(f64, usize)> {
 /// inside the arc (its junction intervals hold a switch, as for partial power in [`verify`]).
 /// Returns the worst beyond the tolerance and where.
 fn wrong_sign_regen(sec: &Section, b: &Built) -> Option<(f64, usize)> {
+    if !sec.regen {
+        return None;
+    }
     let n = sec.n();
     let mut worst: Option<(f64, usize)> = None;
     let gamma = sec.force.gamma_r;
@@ -1513,8 +1521,7 @@ fn wrong_sign_regen(sec: &Section, b: &Built) -> Option<(f64, usize)> {
         let side = [bound_side(sec, b.k[w], w), bound_side(sec, b.k[w + 1], w + 1)];
         // (inside a partial arc: its junction intervals hold the switch to the arc before or
         // after, full power onto K_l into full regeneration off it within a metre)
-        let interior = w > 0 && w + 2 < n && b.regime[w - 1] == Regime::PartialRegen && b.regime[w + 1] == Regime::PartialRegen;
-        let riding = sec.regen && b.regime[w] == Regime::PartialRegen && interior && side[0] != 0.0 && side[0] == side[1];
+        let riding = b.regime[w] == Regime::PartialRegen && inside_arc(&b.regime, w) && side[0] != 0.0 && side[0] == side[1];
         if !riding {
             drift = 0.0;
             continue;
@@ -2317,31 +2324,38 @@ mod tests {
     use crate::force::ForceModel;
     use crate::pmp::{Beta, Built, Regime, Section, SectionStatus, classify_path};
 
+    /// `body` on the one section of a 3 km 2 % descent with regeneration, K_l flat at 8 m/s and
+    /// K_u at 12 m/s in the middle kilometre, β of v_s (m/s).
+    fn on_descent<T>(v_s: f64, body: impl FnOnce(&Section) -> T) -> T {
+        let f = ForceModel::default();
+        let c = crate::pmp::tests::corridor(3000.0, 1.0, 10.0, 2.0, 2.0, 2.0, |_| -0.02);
+        let slopes = c.grade.iter().map(|&g| f.slope_forces(g)).collect();
+        let beta = Beta::Constant(f.beta_for_speed(v_s));
+        let path = classify_path(&c, 0, c.len() - 1, &f, &beta, true);
+        body(&Section { c: &c, force: &f, beta: &beta, regen: true, i0: 0, path, slopes, h_max: 1.0, tol_s: 1e-3 })
+    }
+
     /// A section's regimes are those of its mean forces inside every arc ([`super::verify`]): K_l
     /// held by regeneration down a 2 % grade at 8 m/s (3.5 kN of braking) labelled a coast, ψ
     /// in the coast's band, is no solution whatever its ψ; labelled by its forces it passes
     /// (K_sr below K_l at v_s = 5 m/s).
     #[test]
     fn a_bang_label_on_a_stretch_of_another_regime_is_no_solution() {
-        let f = ForceModel::default();
-        let c = crate::pmp::tests::corridor(3000.0, 1.0, 10.0, 2.0, 2.0, 2.0, |_| -0.02);
-        let slopes: Vec<_> = c.grade.iter().map(|&g| f.slope_forces(g)).collect();
-        let beta = Beta::Constant(f.beta_for_speed(5.0));
-        let path = classify_path(&c, 0, c.len() - 1, &f, &beta, true);
-        let sec = Section { c: &c, force: &f, beta: &beta, regen: true, i0: 0, path, slopes, h_max: 1.0, tol_s: 1e-3 };
-        let n = sec.n();
-        let k: Vec<f64> = sec.path.k_lo.clone();
-        let mut b = Built { k, psi: vec![f.gamma_r; n], regime: vec![Regime::Coasting; n], links: 0, status: SectionStatus::Solved };
-        super::relabel(&sec, &mut b, 0, n - 1);
-        assert!((1000..2000).all(|w| b.regime[w] == Regime::PartialRegen));
-        let by_force = super::verify(&sec, &b);
-        for w in 1000..2000 {
-            b.regime[w] = Regime::Coasting;
-            b.psi[w] = 0.8;
-        }
-        let (res, w) = super::verify(&sec, &b).expect("a coast label over a regenerative ride of K_l");
-        assert!(res == 1.0 && (1001..1999).contains(&w), "{res} at {w}; by the forces {by_force:?}");
-        assert!(by_force.is_none_or(|(_, w)| !(1000..2000).contains(&w)), "{by_force:?}");
+        on_descent(5.0, |sec| {
+            let n = sec.n();
+            let k: Vec<f64> = sec.path.k_lo.clone();
+            let mut b = Built { k, psi: vec![sec.force.gamma_r; n], regime: vec![Regime::Coasting; n], links: 0, status: SectionStatus::Solved };
+            super::relabel(sec, &mut b, 0, n - 1);
+            assert!((1000..2000).all(|w| b.regime[w] == Regime::PartialRegen));
+            let by_force = super::verify(sec, &b);
+            for w in 1000..2000 {
+                b.regime[w] = Regime::Coasting;
+                b.psi[w] = 0.8;
+            }
+            let (res, w) = super::verify(sec, &b).expect("a coast label over a regenerative ride of K_l");
+            assert!(res == 1.0 && (1001..1999).contains(&w), "{res} at {w}; by the forces {by_force:?}");
+            assert!(by_force.is_none_or(|(_, w)| !(1000..2000).contains(&w)), "{by_force:?}");
+        });
     }
 
     /// Partial regeneration held on a bound is an extremal only where its multiplier has the
@@ -2352,19 +2366,16 @@ mod tests {
     #[test]
     fn partial_regeneration_on_a_bound_needs_the_multiplier_sign_of_4_29() {
         let f = ForceModel::default();
-        let c = crate::pmp::tests::corridor(3000.0, 1.0, 10.0, 2.0, 2.0, 2.0, |_| -0.02);
-        let slopes: Vec<_> = c.grade.iter().map(|&g| f.slope_forces(g)).collect();
         let judge = |v_s: f64, upper: bool| {
-            let beta = Beta::Constant(f.beta_for_speed(v_s));
-            let path = classify_path(&c, 0, c.len() - 1, &f, &beta, true);
-            let sec = Section { c: &c, force: &f, beta: &beta, regen: true, i0: 0, path, slopes: slopes.clone(), h_max: 1.0, tol_s: 1e-3 };
-            let n = sec.n();
-            // the bound ridden over the middle kilometre, coasting elsewhere (not judged here)
-            let ride = |w: usize| (1000..2000).contains(&w);
-            let k: Vec<f64> = (0..n).map(|w| if upper { sec.path.k_hi[w] } else { sec.path.k_lo[w] }).collect();
-            let regime = (0..n).map(|w| if ride(w) { Regime::PartialRegen } else { Regime::Coasting }).collect();
-            let b = Built { k, psi: vec![f.gamma_r; n], regime, links: 0, status: SectionStatus::Solved };
-            (wrong_sign_regen(&sec, &b), f.speed(b.k[1500]))
+            on_descent(v_s, |sec| {
+                let n = sec.n();
+                // the bound ridden over the middle kilometre, coasting elsewhere (not judged here)
+                let ride = |w: usize| (1000..2000).contains(&w);
+                let k: Vec<f64> = (0..n).map(|w| if upper { sec.path.k_hi[w] } else { sec.path.k_lo[w] }).collect();
+                let regime = (0..n).map(|w| if ride(w) { Regime::PartialRegen } else { Regime::Coasting }).collect();
+                let b = Built { k, psi: vec![f.gamma_r; n], regime, links: 0, status: SectionStatus::Solved };
+                (wrong_sign_regen(sec, &b), f.speed(b.k[1500]))
+            })
         };
         // the free rate r = γ_r ρA_f c_d/m − β √(m/(2K)³) at K of speed v over the kilometre
         // but its two junction intervals
