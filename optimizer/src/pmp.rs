@@ -2978,6 +2978,48 @@ pub(crate) mod urban {
         solved_at_most_dp((4.0, 1.0), 13, 110.0, true);
     }
 
+    /// Section 22 of the (2 km/h, 0.5) corridor with regeneration at v_s = 44.1 km/h (a
+    /// bracketing run of the study) in 1 m steps: a plateau of K_l at 55.7 km/h down a 1 %
+    /// descent ends at 15 663 m, where v_l falls faster (17.9 kN) than full regeneration can
+    /// brake (6.5 kN), and 34 m later a drop of K_u to 54 km/h ends in a corner. The
+    /// trajectory coasted off the plateau and switched to full regeneration into the corner;
+    /// above K_sr (49.7 km/h) ψ of (4.22) only rises, so that switch (ψ through γ_r downward)
+    /// is no extremal, and full regeneration arrived 0.0022 above γ_r. The extremal brakes
+    /// first: full regeneration off the plateau's end (ψ jumping down there, 4.32), then the
+    /// coast into the corner (ψ jumping up there). Its cost is that of the coast first to 0.1 J
+    /// of 76 kJ; links within 1 J of each other are a tie that the braking-first one wins.
+    #[test]
+    fn full_regeneration_off_the_end_of_a_plateau_of_k_l_comes_before_the_coast_into_a_corner_of_k_u() {
+        let (p, _) = solved_at_most_dp_in_1_m_steps((2.0, 0.5), 22, 44.1, true);
+        let at = |s: f64| p.regime[p.s_m.iter().position(|&x| x >= s).unwrap()];
+        assert_eq!(at(15670.0), crate::pmp::Regime::FullRegen, "no full regeneration just after the plateau's end");
+        assert_eq!(at(15692.0), crate::pmp::Regime::Coasting, "no coast into the corner of K_u");
+    }
+
+    /// Section 22 of the (4 km/h, 0.5) corridor with regeneration at v_s = 44.1 km/h (a
+    /// bracketing run of the study) in 1 m steps: a descent of up to 4.2 % over 240 m that full
+    /// regeneration cannot hold the speed on, K_u falling to 52 km/h at its foot (15 241 m). The
+    /// trajectory coasted to 51 km/h and switched to full regeneration at 15 008 m, late enough
+    /// to touch that corner of K_u. Above K_sr (49.7 km/h) ψ of (4.22) rises on full
+    /// regeneration, so it arrived at the corner 0.0043 above γ_r and would have had to jump
+    /// down there (4.32 allows only up on K_u). No link reached the extremal: a switch to full
+    /// regeneration earlier on the coast moves K everywhere after it, and an arc from a point of
+    /// the trajectory rejoins it only where it crosses it. The link of full regeneration from
+    /// any earlier point of that coast to the coast back from the next corner of K_u (15 260 m)
+    /// finds it: the coast meets K_l's plateau at 15 002 m (ψ jumping down), full regeneration
+    /// rides just above it and passes under the corner, and ψ returns to γ_r before the coast
+    /// that touches K_u at 15 260 m. 200 J cheaper; `solved`.
+    #[test]
+    fn full_regeneration_down_a_hill_above_k_sr_starts_early_enough_to_pass_under_a_corner_of_k_u() {
+        let (p, _) = solved_at_most_dp_in_1_m_steps((4.0, 0.5), 22, 44.1, true);
+        let (c, _) = urban_corridor(4.0, 0.5);
+        let part = c.sections(22, 22);
+        let i = part.s_m.iter().position(|&x| x >= 15241.0).unwrap();
+        assert!(p.v_mps[i] < part.v_hi_mps[i] * (1.0 - 1e-3), "touches the corner of K_u at 15 241 m: {} of {} m/s", p.v_mps[i], part.v_hi_mps[i]);
+        let j = part.s_m.iter().position(|&x| x >= 15100.0).unwrap();
+        assert_eq!(p.regime[j], crate::pmp::Regime::FullRegen, "no full regeneration on the descent at 15 100 m");
+    }
+
     /// Section 13 of the (2 km/h, 1) corridor at v_s = 77.4 km/h (a run of the study's sweep)
     /// in 1 m steps, a 24 m crawl: full power meets K_u inside the fifth metre and the exit,
     /// shot off the grid, leaves it 0.52 m after the next grid point, so the partial arc on
@@ -3157,18 +3199,19 @@ pub(crate) mod urban {
         solved_at_most_dp((2.0, 0.5), 24, 52.425, true);
     }
 
-    /// Section 22 of the (4 km/h, 0.5) corridor at v_s = 44.1 km/h with regeneration (a run of
-    /// the study's sweep) in 1 m steps stays `approximate`: near-singular full regeneration down
-    /// a 4 % hill, ψ within 0.004 of γ_r for 250 m. The status used to say ψ was 0.70 off: the
-    /// links' rebuild over their own stretch reported its worst point where the whole
-    /// section's rebuild is 0.004 off. An open section now keeps the whole section's rebuild
-    /// where it violates the conditions less, so the reported residual is within the change
-    /// tolerance (0.02) of the necessary-condition check. (Until session 16 this test ran on
-    /// section 3 of the (2 km/h, 1) corridor at 77.4 km/h, 0.9 → 0.004 off by the same rule; that
-    /// section closes now, `a_meeting_that_jumps_onto_the_grids_point_closes_the_stop_approach`.)
+    /// Section 25 of the (4 km/h, 2) corridor at v_s = 60.75 km/h with regeneration (a run of
+    /// the study's sweep) in 1 m steps stays `approximate`: a ride of K_l by partial
+    /// regeneration below K_sr ahead of a kilometre of descents (4.29c wants the multiplier's
+    /// other sign), ψ of the whole section's rebuild 0.006 off at 25 360 m. The links' own
+    /// account is `solved`, and the check (`verify`) fails it on a label (residual 1): an open
+    /// section keeps the whole section's rebuild where it violates the conditions less, so the
+    /// reported residual is within the change tolerance (0.02) of the necessary-condition
+    /// check. (Until session 19 this test ran on section 22 of the (4 km/h, 0.5) corridor at
+    /// 44.1 km/h, 0.70 → 0.004 off by the same rule; that section closes now,
+    /// `full_regeneration_down_a_hill_above_k_sr_starts_early_enough_to_pass_under_a_corner_of_k_u`.)
     #[test]
     fn an_open_section_reports_the_rebuild_that_meets_the_conditions_best() {
-        let (at_s_m, residual) = open_section_with_regen((4.0, 0.5), 22, 44.1, 1.0);
+        let (at_s_m, residual) = open_section_with_regen((4.0, 2.0), 25, 60.75, 1.0);
         assert!(residual.abs() < 0.02, "ψ {residual} off at {at_s_m} m");
     }
 

@@ -40,7 +40,14 @@
 //! the trajectory, the trajectory's own arc before a switch continued until it meets the arc
 //! from the corner — or any free arc leaving K_l where the trajectory rides it, ψ jumping down
 //! there: above K_sr ψ only rises through γ_r, so braking comes before a coast, not after it —
-//! or the arc from the corner riding K_l backward where it would fall below it); the anchor
+//! or the arc from the corner riding K_l backward where it would fall below it; such an arc off
+//! K_l is also tried where the arc back from the corner does meet the trajectory, from the
+//! point where K_l first falls faster than it, and links whose gains lie within [`TIE_J`] of
+//! each other are one cost, the braking-first one winning; and, with regeneration, full
+//! regeneration from any earlier point of a coast that the trajectory left for full
+//! regeneration, meeting the coast back from a corner of K_u: down a hill that full
+//! regeneration cannot hold above K_sr, the switch must come where ψ can still fall, early
+//! enough to pass under a corner of K_u the late switch touched with ψ above γ_r); the anchor
 //! path held from where the trajectory leaves it downward (or from below it,
 //! where full power reaches it within the interval), then a coast from any point of it back
 //! onto the trajectory, up to [`HOLD_COAST_M`] long (a coast off K_u later than the one a
@@ -1915,7 +1922,7 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
     // corner c at kb (K at c − 1, c − 2, …; `back_cost` its cost from each to c): (sw, K after
     // sw up to the corner, cost from sw to the corner), the cheapest over the switches of t
     // inside the back arc's span (by its gain over t up to the corner)
-    let two_arc_head = |t: &[f64], pre: &[f64], c: usize, kb: f64, back: &[f64], back_cost: &[f64], ib: usize| -> Option<(usize, Vec<f64>, f64)> {
+    let two_arc_head = |t: &[f64], pre: &[f64], c: usize, kb: f64, back: &[f64], back_cost: &[f64], ib: usize, lower_only: bool| -> Option<(usize, Vec<f64>, f64)> {
         let first = c - back.len(); // earliest point of the back arc
         let at = |p: usize| if p == c { kb } else { back[c - 1 - p] };
         let cost_to_c = |p: usize| if p == c { 0.0 } else { back_cost[c - 1 - p] };
@@ -1924,18 +1931,29 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         // (the switch may lie a little before the back arc's earliest point, where that arc
         // leaves the corridor: t's arc continued from it meets the back arc inside its span)
         let on_lower = |w: usize| (t[w] - sec.path.k_lo[w]).abs() <= 1e-9 * t[w].max(1.0) + 1e-6;
+        let near_lower = |w: usize| (t[w] - sec.path.k_lo[w]).abs() <= 1e-4 * t[w].max(1.0) + 1e-6;
         for sw in first.saturating_sub(TWO_ARC_LEAD).max(1)..c {
             // (or any free arc leaving K_l at sw, where t rides K_l up to sw: ψ may jump down
             // there, 4.32 with h_K = +1 — full regeneration off the end of a plateau of K_l
             // where v_lo starts to fall faster than the regenerative limit can follow, coasting
             // after it to a corner of K_u ahead: above K_sr ψ only rises through γ_r, so the
             // braking comes first)
-            let leaves_lower = on_lower(sw) && on_lower(sw - 1);
+            // (`lower_only`: t at K_l to within 10⁻⁴ of it — a coast of the builder's that
+            // stays a few hundred joules above a plateau of K_l to its end)
+            let leaves_lower = if lower_only { near_lower(sw) && near_lower(sw - 1) } else { on_lower(sw) && on_lower(sw - 1) };
+            if lower_only && !leaves_lower {
+                continue;
+            }
             for (ia, &ua) in free_arcs.iter().enumerate() {
                 if ia == ib {
                     continue;
                 }
-                let own = same(integrate(sec, sw - 1, t[sw - 1], false, ua), t[sw]);
+                // (`lower_only`: only where the arc can first leave K_l — from sw − 1 it would
+                // fall below it)
+                if lower_only && sw >= 2 && near_lower(sw - 2) && integrate(sec, sw - 1, t[sw - 1], false, ua) >= link_floor(sec, sw) {
+                    continue;
+                }
+                let own = !lower_only && same(integrate(sec, sw - 1, t[sw - 1], false, ua), t[sw]);
                 if !(own || leaves_lower) || same(integrate(sec, sw, t[sw], false, ua), t[sw + 1]) {
                     continue;
                 }
@@ -1972,6 +1990,78 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                     k = kn;
                     x += 1;
                 }
+            }
+        }
+        best.map(|(sw, head, cost, _)| (sw, head, cost))
+    };
+    // with regeneration, full regeneration from an earlier point of a coast of t, meeting the
+    // coast back from a corner c of K_u (not stopped where it crosses t): where t coasts, then
+    // regenerates (switch sw0) and touches K_u on the way to c, an earlier switch passes under
+    // that touch — above K_sr ψ of (4.22) rises on full regeneration, so its switch from a
+    // coast at γ_r must come where K is still low enough for ψ to fall first: (sw, K after sw
+    // up to c, cost from sw to c), the cheapest over the points of t's coast before sw0
+    let regen_under = |t: &[f64], pre: &[f64], c: usize, kb: f64| -> Option<(usize, Vec<f64>, f64)> {
+        let (mut k, mut w, mut cb) = (kb, c, 0.0);
+        let mut back: Vec<f64> = Vec::new();
+        let mut back_cost: Vec<f64> = Vec::new();
+        while w > 0 && sec.s(c) - sec.s(w - 1) <= MAX_LINK_M {
+            let kp = integrate(sec, w - 1, k, true, &coast);
+            if kp > sec.path.k_hi[w - 1] || kp < link_floor(sec, w - 1) {
+                break;
+            }
+            cb += cost(w - 1, kp, k);
+            back.push(kp);
+            back_cost.push(cb);
+            k = kp;
+            w -= 1;
+        }
+        if back.is_empty() {
+            return None;
+        }
+        let first = c - back.len();
+        let at = |p: usize| if p == c { kb } else { back[c - 1 - p] };
+        let cost_to_c = |p: usize| if p == c { 0.0 } else { back_cost[c - 1 - p] };
+        let same = |a: f64, b: f64| (a - b).abs() <= 1e-6 * b.abs().max(1.0) + 1.0;
+        let coasts_into = |x: usize| x >= 1 && same(integrate(sec, x - 1, t[x - 1], false, &coast), t[x]);
+        let lo = (1..c).find(|&x| sec.s(c) - sec.s(x) <= MAX_LINK_M).unwrap_or(c);
+        // (t's switch may lie inside interval sw0, off the grid: t leaves the coast there
+        // downward)
+        let sw0 = (lo..c.min(n - 1)).rev().find(|&x| coasts_into(x) && t[x + 1] < integrate(sec, x, t[x], false, &coast) - 1e-6 * t[x + 1].abs().max(1.0) - 1.0)?;
+        let mut best: Option<(usize, Vec<f64>, f64, f64)> = None;
+        // (every point of the coast up to sw0: from sw0 back while t[sw] is on the coast from
+        // sw − 1)
+        let candidates = std::iter::successors(Some(sw0), |&sw| (sw > lo && coasts_into(sw)).then(|| sw - 1));
+        for sw in candidates {
+            let (mut k, mut x, mut cu) = (t[sw], sw, 0.0);
+            let mut path: Vec<f64> = Vec::new();
+            let mut side = f64::NAN;
+            while x < c {
+                let kn = integrate(sec, x, k, false, &regen);
+                if x + 1 >= first {
+                    let d = kn - at(x + 1);
+                    if side.is_nan() {
+                        side = d.signum();
+                    } else if d * side <= 0.0 {
+                        let cost = cu + cost(x, k, at(x + 1)) + cost_to_c(x + 1);
+                        let gain = pre[c] - pre[sw] - cost;
+                        if best.as_ref().is_none_or(|b| gain > b.3) {
+                            best = Some((sw, path.iter().copied().chain((x + 1..=c).map(at)).collect(), cost, gain));
+                        }
+                        break;
+                    }
+                }
+                if kn > sec.path.k_hi[x + 1] || kn < link_floor(sec, x + 1) {
+                    break;
+                }
+                cu += cost(x, k, kn);
+                path.push(kn);
+                k = kn;
+                x += 1;
+            }
+        }
+        if cfg!(test) && std::env::var("PMP_TRACE3").is_ok() {
+            if let Some(b) = &best {
+                eprintln!("regen under c {} sw0 {} best sw {} gain to c {:.1}", sec.s(c), sec.s(sw0), sec.s(b.0), b.3);
             }
         }
         best.map(|(sw, head, cost, _)| (sw, head, cost))
@@ -2035,8 +2125,15 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
             let head_of = |back: &[f64]| back.iter().rev().copied().chain([kb]).collect::<Vec<f64>>();
             for (ib, ub) in arcs.iter().enumerate() {
                 let (start, back, back_cost, cb) = back_arc(*ub, false);
-                let (we, head, cb) = match start {
-                    Some(we) => (we, head_of(&back), cb),
+                // (an arc back from the corner that meets t on a stretch where t rides K_l may
+                // also be met by a free arc leaving K_l earlier, at the point where K_l starts
+                // to fall faster than it: full regeneration off a plateau of K_l, then the
+                // coast back from a corner of K_u — above K_sr the braking comes first)
+                let lower_head = if start.is_some() { two_arc_head(t, pre, c, kb, &back, &back_cost, ib, true) } else { None };
+                let lower_is_some = lower_head.is_some();
+                let under = if sec.regen && side > 0.0 && ib == 1 { regen_under(t, pre, c, kb) } else { None };
+                let heads = lower_head.into_iter().chain(under).chain(match start {
+                    Some(we) => Some((we, head_of(&back), cb)),
                     // an arc back from the corner that never meets t runs beside t's arc after
                     // a switch (full power from a coast that switched too early, arriving above
                     // the corner): t's arc before that switch, continued past it until it meets
@@ -2044,29 +2141,35 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                     // or it falls below K_l first, which t rides before it (full power on a
                     // climb from a plateau of K_l that partial power holds for a while): the
                     // link rides K_l up to where the arc leaves it
-                    None => match two_arc_head(t, pre, c, kb, &back, &back_cost, ib) {
-                        Some(x) => x,
+                    None => match two_arc_head(t, pre, c, kb, &back, &back_cost, ib, false) {
+                        Some(x) => Some(x),
                         None => match back_arc(*ub, true) {
-                            (Some(we), back, _, cb) => (we, head_of(&back), cb),
-                            _ => continue,
+                            (Some(we), back, _, cb) => Some((we, head_of(&back), cb)),
+                            _ => None,
                         },
                     },
-                };
-                // (full power also held on the anchor path where it reaches it: a run-up that
-                // touches a corner of K_u at the foot of a climb and rejoins the partial-power
-                // arc at its top)
-                let forward = arcs.iter().map(|&uf| (uf, None)).chain(wide.then_some((&full as &dyn Fn(f64) -> f64, Some(Hold::Anchor))));
-                for (uf, hold) in forward {
-                    let (tail, end, cf, closed) = follow(t, we, c, kb, side, uf, hold);
-                    if !closed {
-                        continue;
-                    }
-                    let gain = pre[end] - pre[we] - cb - cf;
-                    if cfg!(test) && std::env::var("PMP_TRACE3").is_ok() {
-                        eprintln!("corner link c {} side {} we {} end {} gain {:.1} closed {}", sec.s(c), side, sec.s(we), sec.s(end.min(n - 1)), gain, closed);
-                    }
-                    if gain > 1.0 {
-                        out.push((we, gain, head.iter().chain(&tail).copied().collect()));
+                });
+                for (h, (we, head, cb)) in heads.enumerate() {
+                    let braking_first = h == 0 && lower_is_some;
+                    // (full power also held on the anchor path where it reaches it: a run-up
+                    // that touches a corner of K_u at the foot of a climb and rejoins the
+                    // partial-power arc at its top)
+                    let forward = arcs.iter().map(|&uf| (uf, None)).chain(wide.then_some((&full as &dyn Fn(f64) -> f64, Some(Hold::Anchor))));
+                    for (uf, hold) in forward {
+                        let (tail, end, cf, closed) = follow(t, we, c, kb, side, uf, hold);
+                        if !closed {
+                            continue;
+                        }
+                        let gain = pre[end] - pre[we] - cb - cf;
+                        if cfg!(test) && std::env::var("PMP_TRACE3").is_ok() {
+                            eprintln!("corner link c {} side {} we {} end {} gain {:.1} closed {}", sec.s(c), side, sec.s(we), sec.s(end.min(n - 1)), gain, closed);
+                        }
+                        if gain > 1.0 {
+                            // (gains within TIE_J of each other are one cost to the grid's
+                            // resolution: the braking-first link wins the tie)
+                            let bonus = if braking_first { TIE_J } else { 0.0 };
+                            out.push((we, gain + bonus, head.iter().chain(&tail).copied().collect()));
+                        }
                     }
                 }
             }
@@ -2121,6 +2224,10 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         cand = merged(&links, corner_links(t, &pre));
     }
 }
+
+/// Gains of two links closer than this (J) are one cost to the resolution of the links (the
+/// least gain a link must make, [`keep_link`]).
+const TIE_J: f64 = 1.0;
 
 /// Most candidate links kept per start point of [`local_links`].
 const LINKS_PER_START: usize = 8;
