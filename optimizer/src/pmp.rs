@@ -3199,19 +3199,56 @@ pub(crate) mod urban {
         solved_at_most_dp((2.0, 0.5), 24, 52.425, true);
     }
 
-    /// Section 25 of the (4 km/h, 2) corridor at v_s = 60.75 km/h with regeneration (a run of
-    /// the study's sweep) in 1 m steps stays `approximate`: a ride of K_l by partial
-    /// regeneration below K_sr ahead of a kilometre of descents (4.29c wants the multiplier's
-    /// other sign), ψ of the whole section's rebuild 0.006 off at 25 360 m. The links' own
-    /// account is `solved`, and the check (`verify`) fails it on a label (residual 1): an open
-    /// section keeps the whole section's rebuild where it violates the conditions less, so the
-    /// reported residual is within the change tolerance (0.02) of the necessary-condition
-    /// check. (Until session 19 this test ran on section 22 of the (4 km/h, 0.5) corridor at
-    /// 44.1 km/h, 0.70 → 0.004 off by the same rule; that section closes now,
-    /// `full_regeneration_down_a_hill_above_k_sr_starts_early_enough_to_pass_under_a_corner_of_k_u`.)
+    /// Section 25 of the (4 km/h, 1) corridor — the headline corridor — with regeneration at
+    /// v_s = 60.75 km/h (a bracketing run of the study) in 1 m steps: K_l falls at 1.3 kN from
+    /// 62 km/h where its partial-power stretch ends (25 110 m), ahead of a kilometre of
+    /// descents of up to 4.4 %; K_sr (4.29b) is 68.4 km/h, and full regeneration (5.3 kN there)
+    /// cannot hold it before the grade eases at 25 355 m. The trajectory rode K_l on by partial
+    /// regeneration to 25 154 m, below K_sr, where 4.29c gives its multiplier the wrong sign
+    /// (ψ 0.006 off at the entry into K_sr). A coast straight off K_l reaches K_sr on the steep
+    /// stretch, where holding it would need friction (2.7 kJ dearer). The extremal coasts off
+    /// K_l at the end of partial power (ψ jumping down), switches to full regeneration at γ_r
+    /// while K is below K_sr (ψ falling), rises over K_sr while the grade is too steep for
+    /// regeneration and enters the singular arc where it eases. The links now try full
+    /// regeneration from every point of a coast off such a ride, over K_sr and back onto it;
+    /// `solved`, 1.2 kJ cheaper.
+    #[test]
+    fn a_coast_off_k_l_below_k_sr_regenerates_over_a_steep_stretch_into_the_singular_arc() {
+        let (p, _) = solved_at_most_dp_in_1_m_steps((4.0, 1.0), 25, 60.75, true);
+        let (c, force) = urban_corridor(4.0, 1.0);
+        let part = c.sections(25, 25);
+        let at = |s: f64| part.s_m.iter().position(|&x| x >= s).unwrap();
+        let i = at(25140.0);
+        assert!(p.v_mps[i] > part.v_lo_mps[i] * (1.0 + 1e-3), "rides K_l below K_sr at 25 140 m");
+        let v_sr = 60.75 / 3.6 * force.gamma_r.powf(-1.0 / 3.0);
+        let j = at(25380.0);
+        assert_eq!(p.regime[j], crate::pmp::Regime::PartialRegen, "no singular arc at 25 380 m");
+        assert!((p.v_mps[j] / v_sr - 1.0).abs() < 1e-3, "{} m/s at 25 380 m, K_sr at {v_sr} m/s", p.v_mps[j]);
+    }
+
+    /// Section 25 of the (6 km/h, 1) corridor with regeneration at v_s = 60.75 km/h (a
+    /// bracketing run of the study) in 1 m steps: the same descents as the (4, 1) corridor's
+    /// (a_coast_off_k_l_below_k_sr_regenerates_over_a_steep_stretch_into_the_singular_arc),
+    /// after which the coast from K_sr over the last kilometre arrived at K_u's fall into a
+    /// 52 km/h plateau with ψ 0.712, where partial regeneration along K_u needs γ_r and 4.32
+    /// allows ψ only to jump up. Holding K_sr longer and coasting later brings ψ to that
+    /// meeting at γ_r: the links now hold K_sr on from where the trajectory leaves it upward
+    /// and coast from any point of the hold back onto it. `solved`, 0.9 kJ cheaper.
+    #[test]
+    fn the_singular_arc_k_sr_is_held_long_enough_to_meet_a_falling_k_u_at_gamma_r() {
+        solved_at_most_dp_in_1_m_steps((6.0, 1.0), 25, 60.75, true);
+    }
+
+    /// Section 14 of the (4 km/h, 2) corridor at v_s = 44.1 km/h with regeneration (a run of
+    /// the study's sweep, not a bracketing one) in 1 m steps stays `approximate`: the links
+    /// leave ψ 0.92 off, the whole section's rebuild 0.0023 off at 8367 m. An open section
+    /// keeps the whole section's rebuild where it violates the conditions less, so the reported
+    /// residual is within the change tolerance (0.02) of the necessary-condition check. (This
+    /// test ran on section 22 of the (4 km/h, 0.5) corridor at 44.1 km/h until session 19 and
+    /// on section 3 of the (2 km/h, 1) corridor at 77.4 km/h until session 16; both close now.)
     #[test]
     fn an_open_section_reports_the_rebuild_that_meets_the_conditions_best() {
-        let (at_s_m, residual) = open_section_with_regen((4.0, 2.0), 25, 60.75, 1.0);
+        let (at_s_m, residual) = open_section_with_regen((4.0, 2.0), 14, 44.1, 1.0);
         assert!(residual.abs() < 0.02, "ψ {residual} off at {at_s_m} m");
     }
 

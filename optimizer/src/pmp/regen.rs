@@ -53,8 +53,13 @@
 //! onto the trajectory, up to [`HOLD_COAST_M`] long (a coast off K_u later than the one a
 //! run-up's exits allow); an arc to the anchor K_s (or,
 //! with regeneration, to the singular arc K_sr of 4.29b) held there until the trajectory
-//! returns to it; and, with regeneration, every arc kept at or below B and following it from
-//! where it meets it. The same linking runs without regeneration on every section the builder
+//! returns to it; with regeneration, K_sr held on from where the trajectory leaves it upward
+//! and a coast from any point of the hold back onto it (a coast over a kilometre of descents
+//! that arrives at a falling K_u with ψ above γ_r), and, from a ride of K_l below K_sr (the
+//! wrong sign of 4.29c), a coast off K_l, full regeneration from any point of it, over K_sr
+//! where the descent is too steep for regeneration to hold it and back onto K_sr where it
+//! eases, held until the trajectory returns there; and, with regeneration, every arc kept at
+//! or below B and following it from where it meets it. The same linking runs without regeneration on every section the builder
 //! leaves `approximate`. In the rebuild of ψ and its check, an interval with a switch between
 //! two bang arcs inside it, or where an arc meets a bound inside it, carries (4.22) on each part
 //! for its fraction ([`split`], [`meet`]), and the last interval into a stop keeps its partial
@@ -1861,6 +1866,98 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                 for wc in w0.saturating_sub(RUNUP_STRIDE - 1).max(we + 1)..(w0 + RUNUP_STRIDE).min(we + 1 + heads.len()) {
                     if let Some((g, tail)) = tail_from(wc) {
                         offer(g, p[we + 1..=wc].iter().copied().chain(tail).collect());
+                    }
+                }
+            }
+        }
+        // with regeneration, the singular arc K_sr of (4.29b) held on from where t leaves it
+        // upward, then a coast from any point of the hold back onto t (on a stride, refined
+        // around the best): t that coasts off K_sr where its descents start and arrives at a
+        // falling K_u ahead with ψ above γ_r, where holding K_sr longer is the extremal
+        let ksr = |w: usize| super::stabilisation_regen_energy(sec.force, sec.beta.at(sec.i0 + w));
+        let at_ksr = |w: usize| (t[w] - ksr(w)).abs() <= 1e-6 * ksr(w).max(1.0);
+        if sec.regen && we + 2 < n && at_ksr(we) && t[we + 1] > ksr(we + 1) * (1.0 + 1e-6) {
+            let level = ksr(we);
+            let reach = if wide { HOLD_COAST_M } else { MAX_LINK_M };
+            let (mut c, mut w) = (0.0, we);
+            let mut heads: Vec<f64> = Vec::new(); // cost of the hold up to each point after we
+            while w + 2 < n && sec.s(w + 1) - sec.s(we) <= reach && ksr(w + 1) == level && level >= sec.path.k_lo[w + 1] && level <= sec.path.k_hi[w + 1] && t[w + 1] > level {
+                touch(w + 2);
+                c += cost(w, if w == we { t[we] } else { level }, level);
+                heads.push(c);
+                w += 1;
+            }
+            let tail_from = |wc: usize| {
+                let (tail, end, cc, closed) = follow_within(t, we, wc, level, -1.0, &coast, None, reach);
+                closed.then(|| (pre[end] - pre[we] - heads[wc - we - 1] - cc, tail))
+            };
+            let tries: Vec<(usize, f64)> = (we + 1..we + 1 + heads.len()).filter(|wc| wc % RUNUP_STRIDE == 0).filter_map(|wc| tail_from(wc).map(|(g, _)| (wc, g))).collect();
+            if let Some(&(w0, _)) = tries.iter().max_by(|a, b| a.1.total_cmp(&b.1)) {
+                for wc in w0.saturating_sub(RUNUP_STRIDE - 1).max(we + 1)..(w0 + RUNUP_STRIDE).min(we + 1 + heads.len()) {
+                    if let Some((g, tail)) = tail_from(wc) {
+                        offer(g, std::iter::repeat_n(level, wc - we).chain(tail).collect());
+                    }
+                }
+            }
+        }
+        // with regeneration, from a ride of K_l below K_sr (4.29c: the multiplier there has the
+        // wrong sign, the extremal leaves K_l upward), a coast off K_l, full regeneration from
+        // a point of it (ψ through γ_r where K is still below K_sr, falling), over K_sr on a
+        // descent that full regeneration cannot hold (ψ rising again) and back down onto K_sr
+        // where the grade eases, held there until t returns to it (ψ back at γ_r: the singular
+        // arc of 4.29b entered from above) — or meeting t before (on a stride of the coast's
+        // points, refined around the best)
+        let on_kl = |w: usize| (t[w] - sec.path.k_lo[w]).abs() <= 1e-9 * t[w].max(1.0) + 1e-6;
+        if sec.regen && we + 2 < n && on_kl(we) && on_kl(we + 1) && sec.path.k_lo[we] < ksr(we) {
+            let level = ksr(we);
+            let reach = if wide { HOLD_COAST_M } else { MAX_LINK_M };
+            let (mut k, mut w, mut c) = (t[we], we, 0.0);
+            let (mut coast_k, mut coast_c) = (vec![k], vec![0.0]);
+            while w + 1 < n && sec.s(w + 1) - sec.s(we) <= reach {
+                let kn = integrate(sec, w, k, false, &coast).min(sec.path.k_hi[w + 1]);
+                touch(w + 1);
+                if kn < link_floor(sec, w + 1) || kn >= level || kn <= t[w + 1] {
+                    break;
+                }
+                c += cost(w, k, kn);
+                coast_k.push(kn);
+                coast_c.push(c);
+                k = kn;
+                w += 1;
+            }
+            let regen_from = |wc: usize| -> Option<(f64, Vec<f64>)> {
+                let (mut k, mut w, mut c) = (coast_k[wc - we], wc, coast_c[wc - we]);
+                let mut path: Vec<f64> = coast_k[1..=wc - we].to_vec();
+                let (mut above, mut held) = (false, false);
+                while w + 1 < n && sec.s(w + 1) - sec.s(we) <= reach {
+                    let mut kn = if held { level } else { integrate(sec, w, k, false, &regen) };
+                    if !held && above && kn <= level {
+                        kn = level;
+                        held = true;
+                    }
+                    above |= kn > level;
+                    if kn > sec.path.k_hi[w + 1] || kn < link_floor(sec, w + 1) || ksr(w + 1) != level {
+                        return None;
+                    }
+                    touch(w + 1);
+                    if kn <= t[w + 1] {
+                        // rejoins t (from above) at w + 1
+                        c += cost(w, k, t[w + 1]);
+                        return Some((pre[w + 1] - pre[we] - c, path));
+                    }
+                    c += cost(w, k, kn);
+                    path.push(kn);
+                    k = kn;
+                    w += 1;
+                }
+                None
+            };
+            let last = we + coast_k.len() - 1;
+            let tries: Vec<(usize, f64)> = (we + 1..=last).filter(|wc| wc % RUNUP_STRIDE == 0 || *wc == last).filter_map(|wc| regen_from(wc).map(|(g, _)| (wc, g))).collect();
+            if let Some(&(w0, _)) = tries.iter().max_by(|a, b| a.1.total_cmp(&b.1)) {
+                for wc in w0.saturating_sub(RUNUP_STRIDE - 1).max(we + 1)..(w0 + RUNUP_STRIDE).min(last + 1) {
+                    if let Some((g, path)) = regen_from(wc) {
+                        offer(g, path);
                     }
                 }
             }
