@@ -2014,6 +2014,35 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
     if cfg!(test) && std::env::var("PMP_TRACE").is_ok() {
         eprintln!("corners: {} ({} tangent to K_l) at {:?}", corners.len(), corners.iter().filter(|&&(c, side)| side < 0.0 && tangent(c)).count(), corners.iter().filter(|&&(c, side)| side < 0.0 && tangent(c)).map(|&(c, _)| sec.s(c)).take(12).collect::<Vec<_>>());
     }
+    // the arc `u` from K = k0 at sw until it meets the arc back from a corner c (K `at(p)` on
+    // it from its earliest point `first` to c, `cost_to_c(p)` its cost from p to c), from the
+    // side it starts on (`side`, or the side where it reaches `first` if NaN: a crossing before
+    // `first` is no meeting): (K after sw up to c, cost from sw to c), the switch onto the back
+    // arc inside the interval where they meet
+    let onto_back = |sw: usize, k0: f64, u: &dyn Fn(f64) -> f64, c: usize, first: usize, at: &dyn Fn(usize) -> f64, cost_to_c: &dyn Fn(usize) -> f64, mut side: f64| -> Option<(Vec<f64>, f64)> {
+        let (mut k, mut x, mut cu) = (k0, sw, 0.0);
+        let mut path: Vec<f64> = Vec::new();
+        while x < c {
+            let kn = integrate(sec, x, k, false, u);
+            if x + 1 >= first && side.is_nan() {
+                side = (kn - at(x + 1)).signum();
+                if side == 0.0 {
+                    return None;
+                }
+            } else if x + 1 >= first && (kn - at(x + 1)) * side <= 0.0 {
+                let cost = cu + cost(x, k, at(x + 1)) + cost_to_c(x + 1);
+                return Some((path.into_iter().chain((x + 1..=c).map(at)).collect(), cost));
+            }
+            if kn > sec.path.k_hi[x + 1] || kn < link_floor(sec, x + 1) {
+                return None;
+            }
+            cu += cost(x, k, kn);
+            path.push(kn);
+            k = kn;
+            x += 1;
+        }
+        None
+    };
     // t's own arc before a switch at sw (an arc of `arcs` other than `ub` that gives t on the
     // interval before sw but not after), continued from sw until it meets the arc `back` from a
     // corner c at kb (K at c − 1, c − 2, …; `back_cost` its cost from each to c): (sw, K after
@@ -2054,38 +2083,15 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                 if !(own || leaves_lower) || same(integrate(sec, sw, t[sw], false, ua), t[sw + 1]) {
                     continue;
                 }
-                let mut side = if sw >= first { (t[sw] - at(sw)).signum() } else { f64::NAN };
+                let side = if sw >= first { (t[sw] - at(sw)).signum() } else { f64::NAN };
                 if side == 0.0 {
                     continue;
                 }
-                let (mut k, mut x, mut cu) = (t[sw], sw, 0.0);
-                let mut path: Vec<f64> = Vec::new();
-                while x < c {
-                    let kn = integrate(sec, x, k, false, ua);
-                    if x + 1 >= first && side.is_nan() {
-                        // the side at the back arc's earliest point (a crossing before it is
-                        // no meeting)
-                        side = (kn - at(x + 1)).signum();
-                        if side == 0.0 {
-                            break;
-                        }
-                    } else if x + 1 >= first && (kn - at(x + 1)) * side <= 0.0 {
-                        // the switch onto the corner's arc inside interval x
-                        let cost = cu + cost(x, k, at(x + 1)) + cost_to_c(x + 1);
-                        let head: Vec<f64> = path.iter().copied().chain((x + 1..=c).map(at)).collect();
-                        let gain = pre[c] - pre[sw] - cost;
-                        if best.as_ref().is_none_or(|b| gain > b.3) {
-                            best = Some((sw, head, cost, gain));
-                        }
-                        break;
+                if let Some((head, cost)) = onto_back(sw, t[sw], ua, c, first, &at, &cost_to_c, side) {
+                    let gain = pre[c] - pre[sw] - cost;
+                    if best.as_ref().is_none_or(|b| gain > b.3) {
+                        best = Some((sw, head, cost, gain));
                     }
-                    if kn > sec.path.k_hi[x + 1] || kn < link_floor(sec, x + 1) {
-                        break;
-                    }
-                    cu += cost(x, k, kn);
-                    path.push(kn);
-                    k = kn;
-                    x += 1;
                 }
             }
         }
@@ -2129,31 +2135,11 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         // sw − 1)
         let candidates = std::iter::successors(Some(sw0), |&sw| (sw > lo && coasts_into(sw)).then(|| sw - 1));
         for sw in candidates {
-            let (mut k, mut x, mut cu) = (t[sw], sw, 0.0);
-            let mut path: Vec<f64> = Vec::new();
-            let mut side = f64::NAN;
-            while x < c {
-                let kn = integrate(sec, x, k, false, &regen);
-                if x + 1 >= first {
-                    let d = kn - at(x + 1);
-                    if side.is_nan() {
-                        side = d.signum();
-                    } else if d * side <= 0.0 {
-                        let cost = cu + cost(x, k, at(x + 1)) + cost_to_c(x + 1);
-                        let gain = pre[c] - pre[sw] - cost;
-                        if best.as_ref().is_none_or(|b| gain > b.3) {
-                            best = Some((sw, path.iter().copied().chain((x + 1..=c).map(at)).collect(), cost, gain));
-                        }
-                        break;
-                    }
+            if let Some((head, cost)) = onto_back(sw, t[sw], &regen, c, first, &at, &cost_to_c, f64::NAN) {
+                let gain = pre[c] - pre[sw] - cost;
+                if best.as_ref().is_none_or(|b| gain > b.3) {
+                    best = Some((sw, head, cost, gain));
                 }
-                if kn > sec.path.k_hi[x + 1] || kn < link_floor(sec, x + 1) {
-                    break;
-                }
-                cu += cost(x, k, kn);
-                path.push(kn);
-                k = kn;
-                x += 1;
             }
         }
         if cfg!(test) && std::env::var("PMP_TRACE3").is_ok() {
