@@ -1594,6 +1594,16 @@ enum Hold {
 /// Stride of the run-up search (points), see `local_links`.
 const RUNUP_STRIDE: usize = 8;
 
+/// Where to look for the best start of a link's last arc among the points lo..hi (see
+/// `local_links`): `gain` tried on a stride of [`RUNUP_STRIDE`] points (and at hi − 1 with
+/// `with_last`), then the points within a stride of the best of those; `None` where no stride
+/// point gives a link.
+fn refine_around(lo: usize, hi: usize, with_last: bool, gain: impl Fn(usize) -> Option<f64>) -> Option<std::ops::Range<usize>> {
+    let tries: Vec<(usize, f64)> = (lo..hi).filter(|&wc| wc % RUNUP_STRIDE == 0 || (with_last && wc + 1 == hi)).filter_map(|wc| gain(wc).map(|g| (wc, g))).collect();
+    let &(w0, _) = tries.iter().max_by(|a, b| a.1.total_cmp(&b.1))?;
+    Some(w0.saturating_sub(RUNUP_STRIDE - 1).max(lo)..(w0 + RUNUP_STRIDE).min(hi))
+}
+
 /// How far ahead of a step up of the anchor path a run-up may start, m (see `local_links`).
 const STEP_RUNUP_M: f64 = 400.0;
 
@@ -1627,6 +1637,9 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
     // rejoin point exclusive); it only depends on t within MAX_LINK_M after we (HOLD_COAST_M
     // with `wide`)
     let infeasible = |t: &[f64], w: usize| feasibility_gap(sec, t, w) > 0.0;
+    // t on K_l at w; two values of K equal to the links' resolution
+    let on_lower = |t: &[f64], w: usize| (t[w] - sec.path.k_lo[w]).abs() <= 1e-9 * t[w].max(1.0) + 1e-6;
+    let same = |a: f64, b: f64| (a - b).abs() <= 1e-6 * b.abs().max(1.0) + 1.0;
     // the free arcs of the links: full power, coasting, full regeneration
     let full = |k: f64| bang_control(sec, Regime::FullPower, k);
     let coast = |k: f64| bang_control(sec, Regime::Coasting, k);
@@ -1853,20 +1866,12 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                 let (tail, end, cc, closed) = follow_within(t, we, wc, p[wc], 1.0, &coast, None, HOLD_COAST_M);
                 closed.then(|| (pre[end] - pre[we] - heads[wc - we - 1] - cc, tail))
             };
-            let mut tries: Vec<(usize, f64)> = Vec::new();
             if cfg!(test) && std::env::var("PMP_TRACE3").is_ok() {
                 eprintln!("hold link from {} over {} points", sec.s(we), heads.len());
             }
-            for wc in (we + 1..we + 1 + heads.len()).filter(|wc| wc % RUNUP_STRIDE == 0) {
-                if let Some((g, _)) = tail_from(wc) {
-                    tries.push((wc, g));
-                }
-            }
-            if let Some(&(w0, _)) = tries.iter().max_by(|a, b| a.1.total_cmp(&b.1)) {
-                for wc in w0.saturating_sub(RUNUP_STRIDE - 1).max(we + 1)..(w0 + RUNUP_STRIDE).min(we + 1 + heads.len()) {
-                    if let Some((g, tail)) = tail_from(wc) {
-                        offer(g, p[we + 1..=wc].iter().copied().chain(tail).collect());
-                    }
+            for wc in refine_around(we + 1, we + 1 + heads.len(), false, |wc| tail_from(wc).map(|x| x.0)).into_iter().flatten() {
+                if let Some((g, tail)) = tail_from(wc) {
+                    offer(g, p[we + 1..=wc].iter().copied().chain(tail).collect());
                 }
             }
         }
@@ -1891,12 +1896,9 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                 let (tail, end, cc, closed) = follow_within(t, we, wc, level, -1.0, &coast, None, reach);
                 closed.then(|| (pre[end] - pre[we] - heads[wc - we - 1] - cc, tail))
             };
-            let tries: Vec<(usize, f64)> = (we + 1..we + 1 + heads.len()).filter(|wc| wc % RUNUP_STRIDE == 0).filter_map(|wc| tail_from(wc).map(|(g, _)| (wc, g))).collect();
-            if let Some(&(w0, _)) = tries.iter().max_by(|a, b| a.1.total_cmp(&b.1)) {
-                for wc in w0.saturating_sub(RUNUP_STRIDE - 1).max(we + 1)..(w0 + RUNUP_STRIDE).min(we + 1 + heads.len()) {
-                    if let Some((g, tail)) = tail_from(wc) {
-                        offer(g, std::iter::repeat_n(level, wc - we).chain(tail).collect());
-                    }
+            for wc in refine_around(we + 1, we + 1 + heads.len(), false, |wc| tail_from(wc).map(|x| x.0)).into_iter().flatten() {
+                if let Some((g, tail)) = tail_from(wc) {
+                    offer(g, std::iter::repeat_n(level, wc - we).chain(tail).collect());
                 }
             }
         }
@@ -1907,8 +1909,7 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         // where the grade eases, held there until t returns to it (ψ back at γ_r: the singular
         // arc of 4.29b entered from above) — or meeting t before (on a stride of the coast's
         // points, refined around the best)
-        let on_kl = |w: usize| (t[w] - sec.path.k_lo[w]).abs() <= 1e-9 * t[w].max(1.0) + 1e-6;
-        if sec.regen && we + 2 < n && on_kl(we) && on_kl(we + 1) && sec.path.k_lo[we] < ksr(we) {
+        if sec.regen && we + 2 < n && on_lower(t, we) && on_lower(t, we + 1) && sec.path.k_lo[we] < ksr(we) {
             let level = ksr(we);
             let reach = if wide { HOLD_COAST_M } else { MAX_LINK_M };
             let (mut k, mut w, mut c) = (t[we], we, 0.0);
@@ -1952,13 +1953,9 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                 }
                 None
             };
-            let last = we + coast_k.len() - 1;
-            let tries: Vec<(usize, f64)> = (we + 1..=last).filter(|wc| wc % RUNUP_STRIDE == 0 || *wc == last).filter_map(|wc| regen_from(wc).map(|(g, _)| (wc, g))).collect();
-            if let Some(&(w0, _)) = tries.iter().max_by(|a, b| a.1.total_cmp(&b.1)) {
-                for wc in w0.saturating_sub(RUNUP_STRIDE - 1).max(we + 1)..(w0 + RUNUP_STRIDE).min(last + 1) {
-                    if let Some((g, path)) = regen_from(wc) {
-                        offer(g, path);
-                    }
+            for wc in refine_around(we + 1, we + coast_k.len(), true, |wc| regen_from(wc).map(|x| x.0)).into_iter().flatten() {
+                if let Some((g, path)) = regen_from(wc) {
+                    offer(g, path);
                 }
             }
         }
@@ -2052,11 +2049,9 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         let first = c - back.len(); // earliest point of the back arc
         let at = |p: usize| if p == c { kb } else { back[c - 1 - p] };
         let cost_to_c = |p: usize| if p == c { 0.0 } else { back_cost[c - 1 - p] };
-        let same = |a: f64, b: f64| (a - b).abs() <= 1e-6 * b.abs().max(1.0) + 1.0;
         let mut best: Option<(usize, Vec<f64>, f64, f64)> = None; // (sw, head, cost, gain to the corner)
         // (the switch may lie a little before the back arc's earliest point, where that arc
         // leaves the corridor: t's arc continued from it meets the back arc inside its span)
-        let on_lower = |w: usize| (t[w] - sec.path.k_lo[w]).abs() <= 1e-9 * t[w].max(1.0) + 1e-6;
         let near_lower = |w: usize| (t[w] - sec.path.k_lo[w]).abs() <= 1e-4 * t[w].max(1.0) + 1e-6;
         for sw in first.saturating_sub(TWO_ARC_LEAD).max(1)..c {
             // (or any free arc leaving K_l at sw, where t rides K_l up to sw: ψ may jump down
@@ -2066,7 +2061,7 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
             // braking comes first)
             // (`lower_only`: t at K_l to within 10⁻⁴ of it — a coast of the builder's that
             // stays a few hundred joules above a plateau of K_l to its end)
-            let leaves_lower = if lower_only { near_lower(sw) && near_lower(sw - 1) } else { on_lower(sw) && on_lower(sw - 1) };
+            let leaves_lower = if lower_only { near_lower(sw) && near_lower(sw - 1) } else { on_lower(t, sw) && on_lower(t, sw - 1) };
             if lower_only && !leaves_lower {
                 continue;
             }
@@ -2103,28 +2098,14 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
     // that touch — above K_sr ψ of (4.22) rises on full regeneration, so its switch from a
     // coast at γ_r must come where K is still low enough for ψ to fall first: (sw, K after sw
     // up to c, cost from sw to c), the cheapest over the points of t's coast before sw0
-    let regen_under = |t: &[f64], pre: &[f64], c: usize, kb: f64| -> Option<(usize, Vec<f64>, f64)> {
-        let (mut k, mut w, mut cb) = (kb, c, 0.0);
-        let mut back: Vec<f64> = Vec::new();
-        let mut back_cost: Vec<f64> = Vec::new();
-        while w > 0 && sec.s(c) - sec.s(w - 1) <= MAX_LINK_M {
-            let kp = integrate(sec, w - 1, k, true, &coast);
-            if kp > sec.path.k_hi[w - 1] || kp < link_floor(sec, w - 1) {
-                break;
-            }
-            cb += cost(w - 1, kp, k);
-            back.push(kp);
-            back_cost.push(cb);
-            k = kp;
-            w -= 1;
-        }
+    // (`back`, `back_cost`: the coast back from c, K at c − 1, c − 2, … and its cost to c)
+    let regen_under = |t: &[f64], pre: &[f64], c: usize, kb: f64, back: &[f64], back_cost: &[f64]| -> Option<(usize, Vec<f64>, f64)> {
         if back.is_empty() {
             return None;
         }
         let first = c - back.len();
         let at = |p: usize| if p == c { kb } else { back[c - 1 - p] };
         let cost_to_c = |p: usize| if p == c { 0.0 } else { back_cost[c - 1 - p] };
-        let same = |a: f64, b: f64| (a - b).abs() <= 1e-6 * b.abs().max(1.0) + 1.0;
         let coasts_into = |x: usize| x >= 1 && same(integrate(sec, x - 1, t[x - 1], false, &coast), t[x]);
         let lo = (1..c).find(|&x| sec.s(c) - sec.s(x) <= MAX_LINK_M).unwrap_or(c);
         // (t's switch may lie inside interval sw0, off the grid: t leaves the coast there
@@ -2166,8 +2147,9 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
             // the arc `ub` backward from the corner until it crosses t: (the crossing's start
             // point, K at c − 1, c − 2, … on the arc, its cost from each of those to c, its cost
             // from the start); with `ride`, where it would fall below K_l it rides K_l backward
-            // instead (partial power holding K_l, 4.25) until it meets t there
-            let back_arc = |ub: &dyn Fn(f64) -> f64, ride: bool| {
+            // instead (partial power holding K_l, 4.25) until it meets t there; with `through`
+            // it does not stop where it crosses t (only where it leaves the corridor)
+            let back_arc = |ub: &dyn Fn(f64) -> f64, ride: bool, through: bool| {
                 let (mut k, mut w, mut cb) = (kb, c, 0.0);
                 let mut back: Vec<f64> = Vec::new();
                 let mut back_cost: Vec<f64> = Vec::new();
@@ -2188,7 +2170,7 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                         above = d.signum();
                     }
                     let meets = riding && t[w - 1] <= kp * (1.0 + 1e-9) + 1e-6;
-                    if meets || (above != 0.0 && d * above <= 0.0) {
+                    if !through && (meets || (above != 0.0 && d * above <= 0.0)) {
                         cb += cost(w - 1, t[w - 1], k);
                         start = Some(w - 1);
                         break;
@@ -2207,15 +2189,20 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
             // K after the start up to the corner, from a back arc
             let head_of = |back: &[f64]| back.iter().rev().copied().chain([kb]).collect::<Vec<f64>>();
             for (ib, ub) in arcs.iter().enumerate() {
-                let (start, back, back_cost, cb) = back_arc(*ub, false);
+                let (start, back, back_cost, cb) = back_arc(*ub, false, false);
                 // (an arc back from the corner that meets t on a stretch where t rides K_l may
                 // also be met by a free arc leaving K_l earlier, at the point where K_l starts
                 // to fall faster than it: full regeneration off a plateau of K_l, then the
                 // coast back from a corner of K_u — above K_sr the braking comes first)
+                // (each head with whether it brakes first, for the tie of TIE_J)
                 let lower_head = if start.is_some() { two_arc_head(t, pre, c, kb, &back, &back_cost, ib, true) } else { None };
-                let lower_is_some = lower_head.is_some();
-                let under = if sec.regen && side > 0.0 && ib == 1 { regen_under(t, pre, c, kb) } else { None };
-                let heads = lower_head.into_iter().chain(under).chain(match start {
+                let under = if sec.regen && side > 0.0 && ib == 1 {
+                    let (_, through, through_cost, _) = back_arc(*ub, false, true);
+                    regen_under(t, pre, c, kb, &through, &through_cost)
+                } else {
+                    None
+                };
+                let heads = lower_head.map(|h| (h, true)).into_iter().chain(under.map(|h| (h, false))).chain(match start {
                     Some(we) => Some((we, head_of(&back), cb)),
                     // an arc back from the corner that never meets t runs beside t's arc after
                     // a switch (full power from a coast that switched too early, arriving above
@@ -2226,14 +2213,13 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                     // link rides K_l up to where the arc leaves it
                     None => match two_arc_head(t, pre, c, kb, &back, &back_cost, ib, false) {
                         Some(x) => Some(x),
-                        None => match back_arc(*ub, true) {
+                        None => match back_arc(*ub, true, false) {
                             (Some(we), back, _, cb) => Some((we, head_of(&back), cb)),
                             _ => None,
                         },
                     },
-                });
-                for (h, (we, head, cb)) in heads.enumerate() {
-                    let braking_first = h == 0 && lower_is_some;
+                }.map(|h| (h, false)));
+                for ((we, head, cb), braking_first) in heads {
                     // (full power also held on the anchor path where it reaches it: a run-up
                     // that touches a corner of K_u at the foot of a climb and rejoins the
                     // partial-power arc at its top)
