@@ -542,11 +542,19 @@ pub fn stabilisation_regen_energy(force: &ForceModel, beta: f64) -> f64 {
 /// Forces of the regime given by ψ (maximiser of 4.16), with its K-derivatives, for ψ off the
 /// singular values (1, γ_r, 0). Returns (F_t, F_br, F_bl, ∂F_t/∂K, ∂F_br/∂K, ∂F_bl/∂K).
 pub fn control_for_psi(force: &ForceModel, regen: bool, psi: f64, k: f64) -> (Regime, [f64; 6]) {
+    // (each limit and its derivative only for the regime that uses it: K^(−3/2) is a `powf`,
+    // and coasting, which needs neither, is most of the builder's shooting on long descents)
     let k = k.max(1.0);
     let sq = (force.mass_kg / 2.0).sqrt();
     let gamma = if regen { force.gamma_r } else { 0.0 };
-    let ftmax = force.max_tractive_force(k);
-    let d_ft = if ftmax < force.f_t_max_n { -0.5 * force.p_max_w * sq * k.powf(-1.5) } else { 0.0 };
+    if psi > 1.0 {
+        let ftmax = force.max_tractive_force(k);
+        let d_ft = if ftmax < force.f_t_max_n { -0.5 * force.p_max_w * sq * k.powf(-1.5) } else { 0.0 };
+        return (Regime::FullPower, [ftmax, 0.0, 0.0, d_ft, 0.0, 0.0]);
+    }
+    if psi > gamma {
+        return (Regime::Coasting, [0.0; 6]);
+    }
     let (fbr_max, d_fbr) = if regen {
         let r = force.max_regen_force(k);
         // F_br = −P √(m/2K) → ∂F_br/∂K = +½ P √(m/2) K^(−3/2) when not capped
@@ -554,11 +562,7 @@ pub fn control_for_psi(force: &ForceModel, regen: bool, psi: f64, k: f64) -> (Re
     } else {
         (0.0, 0.0)
     };
-    if psi > 1.0 {
-        (Regime::FullPower, [ftmax, 0.0, 0.0, d_ft, 0.0, 0.0])
-    } else if psi > gamma {
-        (Regime::Coasting, [0.0; 6])
-    } else if psi > 0.0 {
+    if psi > 0.0 {
         (Regime::FullRegen, [0.0, -fbr_max, 0.0, 0.0, d_fbr, 0.0])
     } else {
         // full braking: total F_b,max, the regenerative part at its limit
