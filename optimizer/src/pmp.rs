@@ -2252,6 +2252,57 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn a_run_up_longer_than_a_link_meets_the_lower_bound_where_the_climb_eases() {
+        let f = ForceModel::default();
+        let c = corridor(6000.0, 1.0, 80.0 / 3.6, 4.0 / 3.6, 1.0, 0.5, |s| if (2000.0..3000.0).contains(&s) { 0.036 } else if (3000.0..3500.0).contains(&s) { 0.025 } else { 0.0 });
+        let beta = Beta::Constant(f.beta_for_speed(60.0 / 3.6));
+        let p = solve(&c, &f, &PmpSettings::new(beta.clone(), false)).unwrap();
+        let d = crate::energy_dp::solve(&c, &f, &crate::energy_dp::EnergyDpSettings::new(beta.clone(), false)).unwrap();
+        assert_eq!(p.status, Status::Solved, "{:?}", p.sections);
+        assert!(p.totals.cost_j < d.totals.cost_j * (1.0 + 1e-4), "PMP {} against DP {}", p.totals.cost_j, d.totals.cost_j);
+        let top = c.s_m.iter().position(|&x| x >= 3000.0).unwrap();
+        assert!((p.k_j[top] / f.kinetic_energy(c.v_lo_mps[top]) - 1.0).abs() < 1e-6, "on K_l at the top: {} km/h", 3.6 * p.v_mps[top]);
+        for i in top - 20..top {
+            assert_eq!(p.regime[i], Regime::FullPower, "full power up to the top, at {} m", c.s_m[i]);
+            assert!(p.v_mps[i] > c.v_lo_mps[i], "above v_lo before the top, at {} m", c.s_m[i]);
+        }
+        check_necessary_conditions(&c, &f, &beta, &p, false);
+    }
+
+    /// With regeneration, 4 km of VECTO Long Haul's grades (30.8–34.8 km) in a 81–89 km/h
+    /// corridor at β of 60 km/h: K_l down a descent by partial regeneration until regeneration
+    /// alone cannot hold it (31.23 km), full regeneration off it (ψ jumping down from γ_r, 4.32)
+    /// to the switch into a 2 km coast at γ_r, which grazes K_l where the next descent steepens
+    /// (34.06 km, ψ jumping down again) and coasts on. The links held K_l by friction for 74 m
+    /// before leaving it (an arc from where partial regeneration ends meets the trajectory 892 m
+    /// on, beyond the 800 m of a link; full regeneration now runs up to 5 km), and the coast met
+    /// K_l one point early and held it by 25 N of traction for a metre, so it had to arrive with
+    /// ψ = 1 (residual 1.08, 0.14 % above the DP, as on the whole Long Haul section 2). A coast
+    /// integrated back from the point where the descent steepens grazes it there.
+    #[test]
+    fn a_coast_after_full_regeneration_off_the_lower_bound_grazes_it_where_a_descent_steepens() {
+        let f = ForceModel::default();
+        let (lh, _) = crate::pmp::urban::cycle_corridor("LongHaul", 4.0, 1.0);
+        let off = 30_800.0;
+        let grade = |s: f64| lh.grade[lh.s_m.partition_point(|&y| y <= s + off).max(1) - 1];
+        let c = corridor(4000.0, 1.0, 85.0 / 3.6, 4.0 / 3.6, 1.0, 0.5, grade);
+        let beta = Beta::Constant(f.beta_for_speed(60.0 / 3.6));
+        let p = solve(&c, &f, &PmpSettings { h_max_m: 1.0, ..PmpSettings::new(beta.clone(), true) }).unwrap();
+        let d = crate::energy_dp::solve(&c, &f, &crate::energy_dp::EnergyDpSettings::new(beta.clone(), true)).unwrap();
+        assert_eq!(p.status, Status::Solved, "{:?}", p.sections);
+        assert!(p.totals.cost_j < d.totals.cost_j * (1.0 + 1e-4), "PMP {} against DP {}", p.totals.cost_j, d.totals.cost_j);
+        let at = |x: f64| c.s_m.iter().position(|&y| y >= x - off).unwrap();
+        // (friction belongs on K_l only where it falls into the stop, from 34.29 km)
+        for i in at(31_000.0)..at(31_300.0) {
+            assert!(p.regime[i] != Regime::PartialBraking, "friction at {} m", c.s_m[i] + off);
+        }
+        for i in at(31_300.0)..at(34_050.0) {
+            assert!(matches!(p.regime[i], Regime::FullRegen | Regime::Coasting), "{:?} at {} m", p.regime[i], c.s_m[i] + off);
+        }
+        check_necessary_conditions(&c, &f, &beta, &p, true);
+    }
+
+    #[test]
     fn impossible_corridor_is_reported_as_data() {
         let f = ForceModel::default();
         let mut c = corridor(1500.0, 1.0, 15.0, 1.0, 0.6, 0.3, |_| 0.0);

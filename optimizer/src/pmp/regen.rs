@@ -1717,6 +1717,99 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         }
         closed.then_some((end, cc))
     };
+    // tangent run-ups onto K_l at the top of a climb: where full power cannot hold K_l over one
+    // interval and can over the next (point wm), the extremal run-up arrives at wm on K_l; its
+    // full-power arc, integrated back from (wm, K_l) until it meets K_l again inside interval
+    // ws, starts there — between two grid points, which a run-up from a grid point cannot (it
+    // starts up to a stride early and coasts down onto K_l over the last metres with ψ of the
+    // run-up above 1, VECTO Long Haul at 17.7 km: ψ 1.22 on a 9 m coast). Independent of t:
+    // (ws, wm, K on ws + 1..wm), arcs that stay under K_u (and the envelope) within HOLD_COAST_M
+    let tangent_runups: Vec<(usize, usize, Vec<f64>)> = {
+        let lo = &sec.path.k_lo;
+        let holds = |w: usize| integrate(sec, w, lo[w], false, full) >= lo[w + 1] * (1.0 - 1e-9);
+        let mut out = Vec::new();
+        for wm in 1..n - 1 {
+            if holds(wm - 1) || !holds(wm) {
+                continue;
+            }
+            let (mut k, mut w) = (lo[wm], wm);
+            let mut arc = Vec::new();
+            let start = loop {
+                if w == 0 || sec.s(wm) - sec.s(w - 1) > HOLD_COAST_M {
+                    break None;
+                }
+                arc.push(k);
+                let kb = integrate(sec, w - 1, k, true, full);
+                if kb <= lo[w - 1] {
+                    break Some(w - 1);
+                }
+                if kb > sec.path.k_hi[w - 1].min(roof[w - 1]) {
+                    break None;
+                }
+                k = kb;
+                w -= 1;
+            };
+            if let Some(ws) = start {
+                // arc holds K at wm, wm − 1, ..., ws + 1
+                arc.reverse();
+                arc.pop(); // K at wm itself is the rejoin (K_l)
+                if !arc.is_empty() {
+                    out.push((ws, wm, arc));
+                }
+            }
+        }
+        out
+    };
+    // tangent coasts onto K_l: where a coast from K_l falls below it over one interval and
+    // rises off it over the next (point wm: a descent steepens), a coast may graze K_l at wm,
+    // ψ jumping down there (4.32), in place of a coast that meets K_l a point early and holds it
+    // for an interval by partial power (ψ = 1 at the meeting; VECTO Long Haul at 34.06 km with
+    // regeneration: 25 N over the metre before the descent, ψ 0.755 where the coast begins).
+    // The coast integrated back from (wm, K_l) while it stays inside the corridor, within
+    // HOLD_COAST_M: (first point, wm, K on first..wm); a link from any point where it crosses t
+    let tangent_coasts: Vec<(usize, usize, Vec<f64>)> = {
+        let lo = &sec.path.k_lo;
+        let holds = |w: usize| integrate(sec, w, lo[w], false, coast) >= lo[w + 1] * (1.0 - 1e-9);
+        let mut out = Vec::new();
+        for wm in 1..n - 1 {
+            if holds(wm - 1) || !holds(wm) {
+                continue;
+            }
+            let mut arc = vec![lo[wm]];
+            let (mut k, mut w) = (lo[wm], wm);
+            while w > 0 && sec.s(wm) - sec.s(w - 1) <= HOLD_COAST_M {
+                let kb = integrate(sec, w - 1, k, true, coast);
+                if kb < link_floor(sec, w - 1) || kb > sec.path.k_hi[w - 1].min(roof[w - 1]) {
+                    break;
+                }
+                arc.push(kb);
+                k = kb;
+                w -= 1;
+            }
+            if arc.len() > 2 {
+                arc.reverse();
+                out.push((w, wm, arc));
+            }
+        }
+        out
+    };
+    // a link from we whose K after we is `head` up to wm − 1 and K_l from wm until t returns to
+    // K_l (within HOLD_COAST_M of we): (gain, path)
+    let onto_lower = |t: &[f64], pre: &[f64], we: usize, mut head: Vec<f64>, wm: usize| -> Option<(f64, Vec<f64>)> {
+        let Some(end) = (wm..n).take_while(|&w| sec.s(w) - sec.s(we) <= HOLD_COAST_M).find(|&w| on_lower(t, w)) else {
+            touch(n - 1);
+            return None;
+        };
+        touch(end);
+        head.extend_from_slice(&sec.path.k_lo[wm..end]);
+        let mut k = t[we];
+        let mut c = 0.0;
+        for (x, &kn) in head.iter().chain(std::iter::once(&t[end])).enumerate() {
+            c += cost(we + x, k, kn);
+            k = kn;
+        }
+        Some((pre[end] - pre[we] - c, head))
+    };
     // the links from we, and the last point of t they read
     let best_link = |t: &[f64], pre: &[f64], we: usize| -> (Vec<(f64, Vec<f64>)>, usize) {
         seen.set(we + 1);
@@ -1725,8 +1818,11 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         // (wide: a coast may run up to HOLD_COAST_M before it meets t again — off K_l before a
         // kilometre of descents in a broad corridor, over the stretch where t holds the
         // singular arc K_sr of 4.29b, down onto K_u where it falls)
+        // (full regeneration in both: off K_l where partial regeneration stops holding it down a
+        // descent, the arc rides above t's own full regeneration, which leaves K_l later after
+        // friction on it, and crosses t only on its coast, VECTO Long Haul at 31.2 km: 892 m)
         for (i, u) in [&full as &dyn Fn(f64) -> f64, &coast, &regen].into_iter().enumerate() {
-            let reach = if wide && i == 1 { HOLD_COAST_M } else { MAX_LINK_M };
+            let reach = if i == 2 || (wide && i == 1) { HOLD_COAST_M } else { MAX_LINK_M };
             let (path, end, c, closed) = follow_within(t, we, we, t[we], 0.0, u, None, reach);
             if closed && !path.is_empty() {
                 offer(pre[end] - pre[we] - c, path);
@@ -1841,6 +1937,31 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                         offer(pre[end] - pre[we] - c - cc, path[..wc - we].iter().chain(&tail).copied().collect());
                     }
                 }
+            }
+        }
+        // a tangent run-up (above): K_l held from where t leaves it (or from the arc's own
+        // start) to the arc, its full power to the top of the climb, K_l again until t returns
+        // to it (within HOLD_COAST_M of we)
+        if on_lower(t, we) && we + 1 < n {
+            let leaves = !on_lower(t, we + 1);
+            for (ws, wm, arc) in tangent_runups.iter().filter(|x| x.0 >= we && (x.0 == we || leaves) && sec.s(x.0) - sec.s(we) <= MAX_LINK_M) {
+                let head = sec.path.k_lo[we + 1..=*ws].iter().chain(arc).copied().collect();
+                if let Some((gain, path)) = onto_lower(t, pre, we, head, *wm) {
+                    offer(gain, path);
+                }
+            }
+        }
+        // a tangent coast (above) that crosses t inside interval we, to its touch of K_l and
+        // K_l from there until t returns to it
+        for (w0, wm, arc) in tangent_coasts.iter().filter(|x| x.0 <= we && we + 1 < x.1) {
+            let (w0, wm) = (*w0, *wm);
+            let a = |w: usize| arc[w - w0];
+            let (d0, d1) = (a(we) - t[we], a(we + 1) - t[we + 1]);
+            if d0 * d1 > 0.0 || same(a(we + 1), t[we + 1]) {
+                continue;
+            }
+            if let Some((gain, path)) = onto_lower(t, pre, we, arc[we + 1 - w0..wm - w0].to_vec(), wm) {
+                offer(gain, path);
             }
         }
         // the anchor path held from where t leaves it downward, then a coast from any point of
