@@ -1723,7 +1723,8 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
     // ws, starts there — between two grid points, which a run-up from a grid point cannot (it
     // starts up to a stride early and coasts down onto K_l over the last metres with ψ of the
     // run-up above 1, VECTO Long Haul at 17.7 km: ψ 1.22 on a 9 m coast). Independent of t:
-    // (ws, wm, K on ws + 1..wm), arcs that stay under K_u (and the envelope) within HOLD_COAST_M
+    // (ws, wm, K on ws + 1..wm), arcs longer than MAX_LINK_M that stay under K_u (and the
+    // envelope) within HOLD_COAST_M
     let tangent_runups: Vec<(usize, usize, Vec<f64>)> = {
         let lo = &sec.path.k_lo;
         let holds = |w: usize| integrate(sec, w, lo[w], false, full) >= lo[w + 1] * (1.0 - 1e-9);
@@ -1749,6 +1750,11 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
                 k = kb;
                 w -= 1;
             };
+            // (a run-up within a link's length is refined by the single-arc links from every
+            // point; offered as well, the tangent one took a climb into a stop whose extremal
+            // coasts off K_l's corner, tied it in cost to 0.1 J and left ψ 0.0027 off: Urban
+            // Delivery's (2, 0.5) corridor, section 22 at 27.45 km/h)
+            let start = start.filter(|&ws| sec.s(wm) - sec.s(ws) > MAX_LINK_M);
             if let Some(ws) = start {
                 // arc holds K at wm, wm − 1, ..., ws + 1
                 arc.reverse();
