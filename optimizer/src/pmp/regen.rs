@@ -1725,14 +1725,17 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
     // run-up above 1, VECTO Long Haul at 17.7 km: ψ 1.22 on a 9 m coast). Independent of t:
     // (ws, wm, K on ws + 1..wm), arcs longer than MAX_LINK_M that stay under K_u (and the
     // envelope) within HOLD_COAST_M
+    // the points wm where arc `u` from K_l falls below it over interval wm − 1 and does not over
+    // interval wm
+    let tops = |u: &dyn Fn(f64) -> f64| -> Vec<usize> {
+        let lo = &sec.path.k_lo;
+        let holds = |w: usize| integrate(sec, w, lo[w], false, u) >= lo[w + 1] * (1.0 - 1e-9);
+        (1..n - 1).filter(|&wm| !holds(wm - 1) && holds(wm)).collect()
+    };
     let tangent_runups: Vec<(usize, usize, Vec<f64>)> = {
         let lo = &sec.path.k_lo;
-        let holds = |w: usize| integrate(sec, w, lo[w], false, full) >= lo[w + 1] * (1.0 - 1e-9);
         let mut out = Vec::new();
-        for wm in 1..n - 1 {
-            if holds(wm - 1) || !holds(wm) {
-                continue;
-            }
+        for wm in tops(&full) {
             let (mut k, mut w) = (lo[wm], wm);
             let mut arc = Vec::new();
             let start = loop {
@@ -1775,12 +1778,8 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
     // HOLD_COAST_M: (first point, wm, K on first..wm); a link from any point where it crosses t
     let tangent_coasts: Vec<(usize, usize, Vec<f64>)> = {
         let lo = &sec.path.k_lo;
-        let holds = |w: usize| integrate(sec, w, lo[w], false, coast) >= lo[w + 1] * (1.0 - 1e-9);
         let mut out = Vec::new();
-        for wm in 1..n - 1 {
-            if holds(wm - 1) || !holds(wm) {
-                continue;
-            }
+        for wm in tops(&coast) {
             let mut arc = vec![lo[wm]];
             let (mut k, mut w) = (lo[wm], wm);
             while w > 0 && sec.s(wm) - sec.s(w - 1) <= HOLD_COAST_M {
