@@ -1717,14 +1717,6 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         }
         closed.then_some((end, cc))
     };
-    // tangent run-ups onto K_l at the top of a climb: where full power cannot hold K_l over one
-    // interval and can over the next (point wm), the extremal run-up arrives at wm on K_l; its
-    // full-power arc, integrated back from (wm, K_l) until it meets K_l again inside interval
-    // ws, starts there — between two grid points, which a run-up from a grid point cannot (it
-    // starts up to a stride early and coasts down onto K_l over the last metres with ψ of the
-    // run-up above 1, VECTO Long Haul at 17.7 km: ψ 1.22 on a 9 m coast). Independent of t:
-    // (ws, wm, K on ws + 1..wm), arcs longer than MAX_LINK_M that stay under K_u (and the
-    // envelope) within HOLD_COAST_M
     // the points wm where arc `u` from K_l falls below it over interval wm − 1 and does not over
     // interval wm
     let tops = |u: &dyn Fn(f64) -> f64| -> Vec<usize> {
@@ -1732,43 +1724,49 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         let holds = |w: usize| integrate(sec, w, lo[w], false, u) >= lo[w + 1] * (1.0 - 1e-9);
         (1..n - 1).filter(|&wm| !holds(wm - 1) && holds(wm)).collect()
     };
-    let tangent_runups: Vec<(usize, usize, Vec<f64>)> = {
-        let lo = &sec.path.k_lo;
-        let mut out = Vec::new();
-        for wm in tops(&full) {
-            let (mut k, mut w) = (lo[wm], wm);
-            let mut arc = Vec::new();
-            let start = loop {
-                if w == 0 || sec.s(wm) - sec.s(w - 1) > HOLD_COAST_M {
-                    break None;
-                }
-                arc.push(k);
-                let kb = integrate(sec, w - 1, k, true, full);
-                if kb <= lo[w - 1] {
-                    break Some(w - 1);
-                }
-                if kb > sec.path.k_hi[w - 1].min(roof[w - 1]) {
-                    break None;
-                }
-                k = kb;
-                w -= 1;
-            };
-            // (a run-up within a link's length is refined by the single-arc links from every
-            // point; offered as well, the tangent one took a climb into a stop whose extremal
-            // coasts off K_l's corner, tied it in cost to 0.1 J and left ψ 0.0027 off: Urban
-            // Delivery's (2, 0.5) corridor, section 22 at 27.45 km/h)
-            let start = start.filter(|&ws| sec.s(wm) - sec.s(ws) > MAX_LINK_M);
-            if let Some(ws) = start {
-                // arc holds K at wm, wm − 1, ..., ws + 1
-                arc.reverse();
-                arc.pop(); // K at wm itself is the rejoin (K_l)
-                if !arc.is_empty() {
-                    out.push((ws, wm, arc));
-                }
+    // arc `u` integrated back from (wm, K_l) within HOLD_COAST_M while it stays under K_u (and
+    // the envelope) until `stops(w, K)`: (first point, K on first..=wm, whether it stopped inside
+    // interval first − 1)
+    let back_from_lower = |wm: usize, u: &dyn Fn(f64) -> f64, stops: &dyn Fn(usize, f64) -> bool| -> (usize, Vec<f64>, bool) {
+        let mut arc = vec![sec.path.k_lo[wm]];
+        let (mut k, mut w) = (sec.path.k_lo[wm], wm);
+        let mut met = false;
+        while w > 0 && sec.s(wm) - sec.s(w - 1) <= HOLD_COAST_M {
+            let kb = integrate(sec, w - 1, k, true, u);
+            if stops(w - 1, kb) {
+                met = true;
+                break;
             }
+            if kb > sec.path.k_hi[w - 1].min(roof[w - 1]) {
+                break;
+            }
+            arc.push(kb);
+            k = kb;
+            w -= 1;
         }
-        out
+        arc.reverse();
+        (w, arc, met)
     };
+    // tangent run-ups onto K_l at the top of a climb: where full power cannot hold K_l over one
+    // interval and can over the next (point wm), the extremal run-up arrives at wm on K_l; its
+    // full-power arc, integrated back from (wm, K_l) until it meets K_l again inside interval
+    // ws, starts there — between two grid points, which a run-up from a grid point cannot (it
+    // starts up to a stride early and coasts down onto K_l over the last metres with ψ of the
+    // run-up above 1, VECTO Long Haul at 17.7 km: ψ 1.22 on a 9 m coast). Independent of t:
+    // (ws, wm, K on ws + 1..wm), arcs longer than MAX_LINK_M
+    // (a run-up within a link's length is refined by the single-arc links from every point;
+    // offered as well, the tangent one took a climb into a stop whose extremal coasts off K_l's
+    // corner, tied it in cost to 0.1 J and left ψ 0.0027 off: Urban Delivery's (2, 0.5)
+    // corridor, section 22 at 27.45 km/h)
+    let tangent_runups: Vec<(usize, usize, Vec<f64>)> = tops(&full)
+        .into_iter()
+        .filter_map(|wm| {
+            let (first, mut arc, met) = back_from_lower(wm, &full, &|w, k| k <= sec.path.k_lo[w]);
+            let ws = first.checked_sub(1)?;
+            arc.pop(); // K at wm itself is the rejoin (K_l)
+            (met && !arc.is_empty() && sec.s(wm) - sec.s(ws) > MAX_LINK_M).then_some((ws, wm, arc))
+        })
+        .collect();
     // tangent coasts onto K_l: where a coast from K_l falls below it over one interval and
     // rises off it over the next (point wm: a descent steepens), a coast may graze K_l at wm,
     // ψ jumping down there (4.32), in place of a coast that meets K_l a point early and holds it
@@ -1776,28 +1774,13 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
     // regeneration: 25 N over the metre before the descent, ψ 0.755 where the coast begins).
     // The coast integrated back from (wm, K_l) while it stays inside the corridor, within
     // HOLD_COAST_M: (first point, wm, K on first..wm); a link from any point where it crosses t
-    let tangent_coasts: Vec<(usize, usize, Vec<f64>)> = {
-        let lo = &sec.path.k_lo;
-        let mut out = Vec::new();
-        for wm in tops(&coast) {
-            let mut arc = vec![lo[wm]];
-            let (mut k, mut w) = (lo[wm], wm);
-            while w > 0 && sec.s(wm) - sec.s(w - 1) <= HOLD_COAST_M {
-                let kb = integrate(sec, w - 1, k, true, coast);
-                if kb < link_floor(sec, w - 1) || kb > sec.path.k_hi[w - 1].min(roof[w - 1]) {
-                    break;
-                }
-                arc.push(kb);
-                k = kb;
-                w -= 1;
-            }
-            if arc.len() > 2 {
-                arc.reverse();
-                out.push((w, wm, arc));
-            }
-        }
-        out
-    };
+    let tangent_coasts: Vec<(usize, usize, Vec<f64>)> = tops(&coast)
+        .into_iter()
+        .filter_map(|wm| {
+            let (first, arc, _) = back_from_lower(wm, &coast, &|w, k| k < link_floor(sec, w));
+            (arc.len() > 2).then_some((first, wm, arc))
+        })
+        .collect();
     // a link from we whose K after we is `head` up to wm − 1 and K_l from wm until t returns to
     // K_l (within HOLD_COAST_M of we): (gain, path)
     let onto_lower = |t: &[f64], pre: &[f64], we: usize, mut head: Vec<f64>, wm: usize| -> Option<(f64, Vec<f64>)> {
