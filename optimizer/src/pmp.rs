@@ -2302,6 +2302,45 @@ pub(crate) mod tests {
         check_necessary_conditions(&c, &f, &beta, &p, true);
     }
 
+    /// VECTO Regional Delivery's (4 km/h, 1) corridor at 7.3–8.1 km with its grades, between a
+    /// synthetic start from rest and stop (β of 35 km/h, regeneration): K_l's plateau at 66
+    /// km/h ends at 7674 m and falls faster than full regeneration brakes, a short plateau at
+    /// 62 km/h ends in a corner at 7776 m, and K_u falls to a corner at 57 km/h at 7940 m. The
+    /// trajectory coasted off the plateau and switched to full regeneration into the corner of
+    /// K_l; ψ of (4.22) rises on full regeneration there, so a coast before it cannot reach γ_r
+    /// at the switch (residual 0.014 at 7675 m). The corner's back coast falls below K_l 55 m
+    /// before it, and switches were tried only within 32 points of there; the extremal leaves
+    /// the plateau on full regeneration and coasts into the corner, ψ jumping down at the touch.
+    #[test]
+    fn full_regeneration_off_a_plateau_of_k_l_then_a_coast_into_a_corner_of_k_l_far_behind_its_back_coast() {
+        let (rd, f) = crate::pmp::urban::cycle_corridor("RegionalDelivery", 4.0, 1.0);
+        let (off, lead, win, tail) = (6300.0, 1000.0, 800.0, 500.0);
+        let at_rd = |x: f64| rd.s_m.partition_point(|&y| y <= x).max(1) - 1;
+        let len = lead + win + tail;
+        let mut c = corridor(len, 1.0, 70.0 / 3.6, 4.0 / 3.6, 1.0, 0.5, |s| rd.grade[at_rd(s + off)]);
+        let (lo_end, hi_end) = (rd.v_lo_mps[at_rd(off + lead + win)], rd.v_hi_mps[at_rd(off + lead + win)]);
+        for i in 0..c.s_m.len() {
+            let s = c.s_m[i];
+            if s >= lead && s <= lead + win {
+                let j = at_rd(s + off);
+                (c.v_lo_mps[i], c.v_hi_mps[i]) = (rd.v_lo_mps[j], rd.v_hi_mps[j]);
+            } else if s > lead + win && i + 1 < c.s_m.len() {
+                let rest = len - s;
+                c.v_hi_mps[i] = hi_end.min((2.0 * 1.0 * rest).sqrt());
+                c.v_lo_mps[i] = lo_end.min((2.0 * 0.5 * rest).sqrt()).min(c.v_hi_mps[i]);
+            }
+        }
+        let beta = Beta::Constant(f.beta_for_speed(35.0 / 3.6));
+        let p = solve(&c, &f, &PmpSettings { h_max_m: 0.5, ..PmpSettings::new(beta.clone(), true) }).unwrap();
+        let d = crate::energy_dp::solve(&c, &f, &crate::energy_dp::EnergyDpSettings::new(beta.clone(), true)).unwrap();
+        assert_eq!(p.status, Status::Solved, "{:?}", p.sections);
+        assert!(p.totals.cost_j < d.totals.cost_j * (1.0 + 1e-4), "PMP {} against DP {}", p.totals.cost_j, d.totals.cost_j);
+        let at = |x: f64| c.s_m.iter().position(|&y| y >= x - off).unwrap();
+        assert_eq!(p.regime[at(7680.0)], Regime::FullRegen, "no full regeneration off the plateau's end");
+        assert_eq!(p.regime[at(7770.0)], Regime::Coasting, "no coast into the corner of K_l");
+        check_necessary_conditions(&c, &f, &beta, &p, true);
+    }
+
     #[test]
     fn impossible_corridor_is_reported_as_data() {
         let f = ForceModel::default();

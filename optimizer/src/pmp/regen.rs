@@ -2162,7 +2162,15 @@ fn local_links(sec: &Section, t: &mut [f64], cost: &impl Fn(usize, f64, f64) -> 
         // (the switch may lie a little before the back arc's earliest point, where that arc
         // leaves the corridor: t's arc continued from it meets the back arc inside its span)
         let near_lower = |w: usize| (t[w] - sec.path.k_lo[w]).abs() <= 1e-4 * t[w].max(1.0) + 1e-6;
-        for sw in first.saturating_sub(TWO_ARC_LEAD).max(1)..c {
+        // (and, further back within a link's length of the corner, every point where t leaves
+        // a ride of K_l: full regeneration off a plateau's end, then a coast into a corner of
+        // K_l whose back coast falls below K_l long before it — where ψ of (4.22) rises on
+        // full regeneration a coast before it cannot reach γ_r at the switch, VECTO Regional
+        // Delivery at 7674 m with regeneration)
+        let lead = first.saturating_sub(TWO_ARC_LEAD).max(1);
+        let mut leaves: Vec<usize> = (1..lead).rev().take_while(|&sw| sec.s(c) - sec.s(sw) <= MAX_LINK_M).filter(|&sw| on_lower(t, sw) && on_lower(t, sw - 1) && !on_lower(t, sw + 1)).collect();
+        leaves.reverse();
+        for sw in leaves.into_iter().chain(lead..c) {
             // (or any free arc leaving K_l at sw, where t rides K_l up to sw: ψ may jump down
             // there, 4.32 with h_K = +1 — full regeneration off the end of a plateau of K_l
             // where v_lo starts to fall faster than the regenerative limit can follow, coasting
