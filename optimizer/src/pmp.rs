@@ -3090,6 +3090,22 @@ pub(crate) mod urban {
         assert_eq!(at(15692.0), crate::pmp::Regime::Coasting, "no coast into the corner of K_u");
     }
 
+    /// Section 22 of the (1 km/h, 1) corridor with regeneration at v_s = 77.4 km/h (a run of the
+    /// study's sweep) in 1 m steps: a coast down a 3.7 % descent meets K_l at its peak (14 989
+    /// m), where K_l starts to fall more slowly than regeneration alone can brake, and rides it
+    /// with friction. The first interval on K_l needs 8 N of friction beyond the regenerative
+    /// limit, within the labels' 25 N tolerance, so it was taken as full regeneration: a switch
+    /// from the coast at γ_r, which the coast reached with ψ 0.993 (residual 0.29). Friction
+    /// along K_l is now partial braking however small; ψ jumps down to 0 where the coast meets
+    /// K_l (4.32). `solved`, the same trajectory, 5.1 kJ below the DP.
+    #[test]
+    fn a_coast_onto_the_peak_of_k_l_down_a_descent_closes_on_friction_along_it() {
+        let (p, _) = solved_at_most_dp_in_1_m_steps((1.0, 1.0), 22, 77.4, true);
+        let at = |s: f64| p.regime[p.s_m.iter().position(|&x| x >= s).unwrap()];
+        assert_eq!(at(14985.0), crate::pmp::Regime::Coasting, "no coast onto K_l's peak");
+        assert_eq!(at(14989.0), crate::pmp::Regime::PartialBraking, "no friction along K_l from its peak");
+    }
+
     /// Section 22 of the (4 km/h, 0.5) corridor with regeneration at v_s = 44.1 km/h (a
     /// bracketing run of the study) in 1 m steps: a descent of up to 4.2 % over 240 m that full
     /// regeneration cannot hold the speed on, K_u falling to 52 km/h at its foot (15 241 m). The

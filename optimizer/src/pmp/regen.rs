@@ -2505,9 +2505,15 @@ fn relabel(sec: &Section, b: &mut Built, lo: usize, hi: usize) {
         // drop of the corridor's bound ([`super::classify_path`]), and regeneration whose mean
         // lies within the range of its P/v limit over the interval (K_u into a stop)
         let on_upper = tight(b.k[w], sec.path.k_hi[w]) && tight(b.k[w + 1], sec.path.k_hi[w + 1]);
+        // (friction along K_l beyond the regenerative limit's range is partial braking on it
+        // however small: a coast that meets K_l at its peak on a descent regenerative braking
+        // cannot hold, where the first interval on K_l needs 8 N of friction, closes with ψ
+        // jumping down to 0 there, 4.32, not at γ_r as a switch to full regeneration would)
+        let on_lower = tight(b.k[w], sec.path.k_lo[w]) && tight(b.k[w + 1], sec.path.k_lo[w + 1]);
+        let tol_friction = if on_lower { 1.0 } else { tol };
         b.regime[w] = if x.ft > tol {
             if x.ft >= ft_least - tol { Regime::FullPower } else { Regime::PartialPower }
-        } else if brake > r_most + tol {
+        } else if brake > r_most + tol_friction {
             if brake >= sec.force.f_b_max_n - tol && !on_upper { Regime::FullBraking } else { Regime::PartialBraking }
         } else if brake > tol {
             if brake >= r_least - tol && !on_upper { Regime::FullRegen } else { Regime::PartialRegen }
