@@ -39,7 +39,9 @@
 //! exactly on the corner, the switch onto it inside an interval; where that arc never meets
 //! the trajectory, the trajectory's own arc before a switch continued until it meets the arc
 //! from the corner — or any free arc leaving K_l where the trajectory rides it, ψ jumping down
-//! there: above K_sr ψ only rises through γ_r, so braking comes before a coast, not after it —
+//! there (also where the trajectory leaves K_l up to [`MAX_LINK_M`] before a corner whose back
+//! arc falls below K_l long before it): above K_sr ψ only rises through γ_r, so braking comes
+//! before a coast, not after it —
 //! or the arc from the corner riding K_l backward where it would fall below it; such an arc off
 //! K_l is also tried where the arc back from the corner does meet the trajectory, from the
 //! point where K_l first falls faster than it, and links whose gains lie within [`TIE_J`] of
