@@ -2269,6 +2269,18 @@ pub(crate) mod tests {
         check_necessary_conditions(&c, &f, &beta, &p, false);
     }
 
+    /// Corridor `c` solved with regeneration at a constant β of v_s (km/h) in steps of
+    /// `h_max_m` by the PMP and by the direct reference: asserts the PMP calls it `solved` at a
+    /// cost not above the DP's (within 10⁻⁴); returns the PMP's solution and the β.
+    fn solved_with_regen_at_most_dp(c: &Corridor, f: &ForceModel, vs_kmh: f64, h_max_m: f64) -> (PmpSolution, Beta) {
+        let beta = Beta::Constant(f.beta_for_speed(vs_kmh / 3.6));
+        let p = solve(c, f, &PmpSettings { h_max_m, ..PmpSettings::new(beta.clone(), true) }).unwrap();
+        let d = crate::energy_dp::solve(c, f, &crate::energy_dp::EnergyDpSettings::new(beta.clone(), true)).unwrap();
+        assert_eq!(p.status, Status::Solved, "{:?}", p.sections);
+        assert!(p.totals.cost_j < d.totals.cost_j * (1.0 + 1e-4), "PMP {} against DP {}", p.totals.cost_j, d.totals.cost_j);
+        (p, beta)
+    }
+
     /// With regeneration, 4 km of VECTO Long Haul's grades (30.8–34.8 km) in a 81–89 km/h
     /// corridor at β of 60 km/h: K_l down a descent by partial regeneration until regeneration
     /// alone cannot hold it (31.23 km), full regeneration off it (ψ jumping down from γ_r, 4.32)
@@ -2286,11 +2298,7 @@ pub(crate) mod tests {
         let off = 30_800.0;
         let grade = |s: f64| lh.grade[lh.s_m.partition_point(|&y| y <= s + off).max(1) - 1];
         let c = corridor(4000.0, 1.0, 85.0 / 3.6, 4.0 / 3.6, 1.0, 0.5, grade);
-        let beta = Beta::Constant(f.beta_for_speed(60.0 / 3.6));
-        let p = solve(&c, &f, &PmpSettings { h_max_m: 1.0, ..PmpSettings::new(beta.clone(), true) }).unwrap();
-        let d = crate::energy_dp::solve(&c, &f, &crate::energy_dp::EnergyDpSettings::new(beta.clone(), true)).unwrap();
-        assert_eq!(p.status, Status::Solved, "{:?}", p.sections);
-        assert!(p.totals.cost_j < d.totals.cost_j * (1.0 + 1e-4), "PMP {} against DP {}", p.totals.cost_j, d.totals.cost_j);
+        let (p, beta) = solved_with_regen_at_most_dp(&c, &f, 60.0, 1.0);
         let at = |x: f64| c.s_m.iter().position(|&y| y >= x - off).unwrap();
         // (friction belongs on K_l only where it falls into the stop, from 34.29 km)
         for i in at(31_000.0)..at(31_300.0) {
@@ -2330,11 +2338,7 @@ pub(crate) mod tests {
                 c.v_lo_mps[i] = lo_end.min((2.0 * 0.5 * rest).sqrt()).min(c.v_hi_mps[i]);
             }
         }
-        let beta = Beta::Constant(f.beta_for_speed(35.0 / 3.6));
-        let p = solve(&c, &f, &PmpSettings { h_max_m: 0.5, ..PmpSettings::new(beta.clone(), true) }).unwrap();
-        let d = crate::energy_dp::solve(&c, &f, &crate::energy_dp::EnergyDpSettings::new(beta.clone(), true)).unwrap();
-        assert_eq!(p.status, Status::Solved, "{:?}", p.sections);
-        assert!(p.totals.cost_j < d.totals.cost_j * (1.0 + 1e-4), "PMP {} against DP {}", p.totals.cost_j, d.totals.cost_j);
+        let (p, beta) = solved_with_regen_at_most_dp(&c, &f, 35.0, 0.5);
         let at = |x: f64| c.s_m.iter().position(|&y| y >= x - off).unwrap();
         assert_eq!(p.regime[at(7680.0)], Regime::FullRegen, "no full regeneration off the plateau's end");
         assert_eq!(p.regime[at(7770.0)], Regime::Coasting, "no coast into the corner of K_l");
