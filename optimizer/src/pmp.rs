@@ -99,8 +99,10 @@
 //!   rebuilt from the regimes (labels on partial arcs, (4.22) through runs of bang arcs); where
 //!   it does not close within 2·10⁻³ (a band, a switch threshold, a closed end or the sign of a
 //!   jump) the section is `approximate` with that residual, unless the whole-section rebuild below closes
-//!   it (7 of 26 sections stay approximate with regeneration at 35 km/h).
-//!   Free-space partial regeneration at K_sr (4.29b) is not linked as an arc of its own.
+//!   it (7 of 26 sections stayed approximate with regeneration at 35 km/h then; none since
+//!   session 19). The builder does not anchor free-space partial regeneration at K_sr (4.29b);
+//!   the linking of `pmp::regen` adds it: arcs onto K_sr held until the trajectory returns, and
+//!   K_sr held on from where the trajectory leaves it.
 //! * **Entering K_u below the label.** A link arriving on a braking arc of K_u with ψ below its
 //!   label closes (ψ jumps up at the entry, 4.32 with h_K = −1); at the far end of a friction
 //!   interval where K_u flattens into a regeneration arc, the arc entered is the latter.
