@@ -2253,15 +2253,23 @@ pub(crate) mod tests {
         assert!(de.abs() < 0.005 && dt.abs() < 0.002, "PMP vs DP: energy {:+.3} %, time {:+.3} %", 100.0 * de, 100.0 * dt);
     }
 
+    /// Corridor `c` solved (with regeneration if `regen`) at a constant β of v_s (km/h) in steps
+    /// of `h_max_m` by the PMP and by the direct reference: asserts the PMP calls it `solved` at
+    /// a cost not above the DP's (within 10⁻⁴); returns the PMP's solution and the β.
+    fn solved_at_most_dp_on(c: &Corridor, f: &ForceModel, vs_kmh: f64, regen: bool, h_max_m: f64) -> (PmpSolution, Beta) {
+        let beta = Beta::Constant(f.beta_for_speed(vs_kmh / 3.6));
+        let p = solve(c, f, &PmpSettings { h_max_m, ..PmpSettings::new(beta.clone(), regen) }).unwrap();
+        let d = crate::energy_dp::solve(c, f, &crate::energy_dp::EnergyDpSettings::new(beta.clone(), regen)).unwrap();
+        assert_eq!(p.status, Status::Solved, "{:?}", p.sections);
+        assert!(p.totals.cost_j < d.totals.cost_j * (1.0 + 1e-4), "PMP {} against DP {}", p.totals.cost_j, d.totals.cost_j);
+        (p, beta)
+    }
+
     #[test]
     fn a_run_up_longer_than_a_link_meets_the_lower_bound_where_the_climb_eases() {
         let f = ForceModel::default();
         let c = corridor(6000.0, 1.0, 80.0 / 3.6, 4.0 / 3.6, 1.0, 0.5, |s| if (2000.0..3000.0).contains(&s) { 0.036 } else if (3000.0..3500.0).contains(&s) { 0.025 } else { 0.0 });
-        let beta = Beta::Constant(f.beta_for_speed(60.0 / 3.6));
-        let p = solve(&c, &f, &PmpSettings::new(beta.clone(), false)).unwrap();
-        let d = crate::energy_dp::solve(&c, &f, &crate::energy_dp::EnergyDpSettings::new(beta.clone(), false)).unwrap();
-        assert_eq!(p.status, Status::Solved, "{:?}", p.sections);
-        assert!(p.totals.cost_j < d.totals.cost_j * (1.0 + 1e-4), "PMP {} against DP {}", p.totals.cost_j, d.totals.cost_j);
+        let (p, beta) = solved_at_most_dp_on(&c, &f, 60.0, false, default_h_max());
         let top = c.s_m.iter().position(|&x| x >= 3000.0).unwrap();
         assert!((p.k_j[top] / f.kinetic_energy(c.v_lo_mps[top]) - 1.0).abs() < 1e-6, "on K_l at the top: {} km/h", 3.6 * p.v_mps[top]);
         for i in top - 20..top {
@@ -2269,18 +2277,6 @@ pub(crate) mod tests {
             assert!(p.v_mps[i] > c.v_lo_mps[i], "above v_lo before the top, at {} m", c.s_m[i]);
         }
         check_necessary_conditions(&c, &f, &beta, &p, false);
-    }
-
-    /// Corridor `c` solved with regeneration at a constant β of v_s (km/h) in steps of
-    /// `h_max_m` by the PMP and by the direct reference: asserts the PMP calls it `solved` at a
-    /// cost not above the DP's (within 10⁻⁴); returns the PMP's solution and the β.
-    fn solved_with_regen_at_most_dp(c: &Corridor, f: &ForceModel, vs_kmh: f64, h_max_m: f64) -> (PmpSolution, Beta) {
-        let beta = Beta::Constant(f.beta_for_speed(vs_kmh / 3.6));
-        let p = solve(c, f, &PmpSettings { h_max_m, ..PmpSettings::new(beta.clone(), true) }).unwrap();
-        let d = crate::energy_dp::solve(c, f, &crate::energy_dp::EnergyDpSettings::new(beta.clone(), true)).unwrap();
-        assert_eq!(p.status, Status::Solved, "{:?}", p.sections);
-        assert!(p.totals.cost_j < d.totals.cost_j * (1.0 + 1e-4), "PMP {} against DP {}", p.totals.cost_j, d.totals.cost_j);
-        (p, beta)
     }
 
     /// With regeneration, 4 km of VECTO Long Haul's grades (30.8–34.8 km) in a 81–89 km/h
@@ -2300,7 +2296,7 @@ pub(crate) mod tests {
         let off = 30_800.0;
         let grade = |s: f64| lh.grade[lh.s_m.partition_point(|&y| y <= s + off).max(1) - 1];
         let c = corridor(4000.0, 1.0, 85.0 / 3.6, 4.0 / 3.6, 1.0, 0.5, grade);
-        let (p, beta) = solved_with_regen_at_most_dp(&c, &f, 60.0, 1.0);
+        let (p, beta) = solved_at_most_dp_on(&c, &f, 60.0, true, 1.0);
         let at = |x: f64| c.s_m.iter().position(|&y| y >= x - off).unwrap();
         // (friction belongs on K_l only where it falls into the stop, from 34.29 km)
         for i in at(31_000.0)..at(31_300.0) {
@@ -2340,7 +2336,7 @@ pub(crate) mod tests {
                 c.v_lo_mps[i] = lo_end.min((2.0 * 0.5 * rest).sqrt()).min(c.v_hi_mps[i]);
             }
         }
-        let (p, beta) = solved_with_regen_at_most_dp(&c, &f, 35.0, 0.5);
+        let (p, beta) = solved_at_most_dp_on(&c, &f, 35.0, true, 0.5);
         let at = |x: f64| c.s_m.iter().position(|&y| y >= x - off).unwrap();
         assert_eq!(p.regime[at(7680.0)], Regime::FullRegen, "no full regeneration off the plateau's end");
         assert_eq!(p.regime[at(7770.0)], Regime::Coasting, "no coast into the corner of K_l");
