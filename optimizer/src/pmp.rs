@@ -2314,7 +2314,7 @@ pub(crate) mod tests {
     /// 62 km/h ends in a corner at 7776 m, and K_u falls to a corner at 57 km/h at 7940 m. The
     /// trajectory coasted off the plateau and switched to full regeneration into the corner of
     /// K_l; ψ of (4.22) rises on full regeneration there, so a coast before it cannot reach γ_r
-    /// at the switch (residual 0.014 at 7675 m). The corner's back coast falls below K_l 55 m
+    /// at the switch (residual 0.014 at 7675 m). The corner's back coast falls below K_l 45 m
     /// before it, and switches were tried only within 32 points of there; the extremal leaves
     /// the plateau on full regeneration and coasts into the corner, ψ jumping down at the touch.
     #[test]
